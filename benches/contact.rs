@@ -13,7 +13,7 @@ use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use faer::Mat;
-use glenosim::contact::{ContactSettings, SurfaceCompliance};
+use glenosim::contact::{ComplianceStore, ContactSettings, SurfaceCompliance};
 use glenosim::scenario::LoadedScenario;
 use glenosim::solve::{solve_head_equilibrium, NewtonSettings};
 use glenosim::study::prepare_implant;
@@ -52,7 +52,8 @@ fn benches(c: &mut Criterion) {
     let settings = ContactSettings::default();
     c.bench_function("contact_cold/default", |b| {
         b.iter(|| {
-            let mut compliance = SurfaceCompliance::new(&prepared.body, &prepared.surface);
+            let store = ComplianceStore::new(&prepared.surface);
+            let mut compliance = SurfaceCompliance::new(&prepared.body, &prepared.surface, &store);
             solve_head_equilibrium(&mut compliance, 24.0, Vector3::from(LOAD), guess, &[], &settings, &newton).unwrap()
         })
     });
@@ -62,7 +63,7 @@ fn benches(c: &mut Criterion) {
         let p = if name == "default" { None } else { Some(prepare_implant(loaded).unwrap()) };
         let implant = p.as_ref().unwrap_or(&prepared);
         eprintln!("{name}: {} nodes, {} free DOFs", implant.mesh.nodes_mm.len(), implant.body.stats.free_dofs);
-        let mut compliance = SurfaceCompliance::new(&implant.body, &implant.surface);
+        let mut compliance = implant.compliance();
         let (state, _) =
             solve_head_equilibrium(&mut compliance, 24.0, Vector3::from(LOAD), guess, &[], &settings, &newton).unwrap();
         // Warm the cache for the neighbour too, as a sweep would have.

@@ -13,7 +13,7 @@
 //!
 //!   cargo build --release --example pose_debug && ./target/release/examples/pose_debug 30 60 90 120 [--fd]
 use std::path::Path;
-use glenosim::contact::{ContactSettings, SurfaceCompliance};
+use glenosim::contact::ContactSettings;
 use glenosim::geometry::frames::clavicle_point_from_mobl;
 use glenosim::muscle::moment_about;
 use glenosim::scenario::LoadedScenario;
@@ -34,7 +34,7 @@ fn main() {
     let mut setup = abduction::setup(&loaded).unwrap();
     let base_units = setup.units.clone();
     let prepared = prepare_implant(&loaded).unwrap();
-    let mut compliance = SurfaceCompliance::new(&prepared.body, &prepared.surface);
+    let mut compliance = prepared.compliance();
     let settings = ContactSettings::default();
     let seated = setup.frame.seated_head_centre_mm(24.0);
     let q = setup.frame.glenoid_to_scapula;

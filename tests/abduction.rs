@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use glenosim::contact::{ContactSettings, SurfaceCompliance};
+use glenosim::contact::ContactSettings;
 use glenosim::scenario::LoadedScenario;
 use glenosim::sharing::QpAlgorithm;
 use glenosim::solve::pose::{evaluate_pose, solve_pose, PoseInput, PoseSharing};
@@ -33,7 +33,7 @@ fn check_pose_tangent(text: &str) -> usize {
     let cone = loaded.scenario.sharing.stability_cone_deg;
     let s = setup(&loaded).unwrap();
     let prepared = prepare_implant(&loaded).unwrap();
-    let mut compliance = SurfaceCompliance::new(&prepared.body, &prepared.surface);
+    let mut compliance = prepared.compliance();
     let settings = ContactSettings::default();
     let mut with_facets = 0;
     for elevation in [30.0, 90.0] {
@@ -145,7 +145,7 @@ fn emg_fed_the_stress_activations_returns_the_stress_solution() {
     let (stress, _) = run_abduction_study(&loaded).unwrap();
     let s = setup(&loaded).unwrap();
     let prepared = prepare_implant(&loaded).unwrap();
-    let mut compliance = SurfaceCompliance::new(&prepared.body, &prepared.surface);
+    let mut compliance = prepared.compliance();
     let settings = ContactSettings::default();
     let newton = NewtonSettings::default();
     for st in &stress.poses {

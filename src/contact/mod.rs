@@ -29,11 +29,13 @@
 
 use std::collections::HashMap;
 
+mod compliance;
+pub use compliance::{ComplianceStore, SurfaceCompliance, BLOCK_NODES};
+
 use faer::Mat;
 use faer::prelude::Solve;
 use nalgebra::{Matrix3, Vector3};
 
-use crate::fe::ElasticBody;
 use crate::mesh::GlenoidMesh;
 
 /// The articular surface of the mesh: the nodes that can touch the head.
@@ -129,90 +131,6 @@ impl ArticularSurface {
     pub fn total_area_mm2(&self) -> f64 {
         self.tributary_area_mm2.iter().sum()
     }
-}
-
-/// Compliance of the articular surface, G = S K⁻¹ Sᵀ, built column block by column block.
-///
-/// The block for surface node j holds the surface displacements due to unit forces at j in
-/// x, y, z: `columns[j][d·3n + 3i + k] = (Gᵢⱼ)ₖd`.
-pub struct SurfaceCompliance<'a> {
-    body: &'a ElasticBody,
-    surface: &'a ArticularSurface,
-    columns: Vec<Option<Box<[f64]>>>,
-    /// Number of solves with the factorised stiffness done so far (3 per surface node).
-    pub solves: usize,
-    /// Wall time spent in those solves, s.
-    pub solve_s: f64,
-}
-
-impl<'a> SurfaceCompliance<'a> {
-    pub fn new(body: &'a ElasticBody, surface: &'a ArticularSurface) -> Self {
-        Self { body, surface, columns: vec![None; surface.len()], solves: 0, solve_s: 0.0 }
-    }
-
-    pub fn surface(&self) -> &ArticularSurface {
-        self.surface
-    }
-
-    /// Makes sure the compliance columns of the given surface nodes exist (batched solves).
-    pub fn ensure(&mut self, nodes: &[usize]) {
-        let missing: Vec<usize> = {
-            let mut m: Vec<usize> = nodes.iter().copied().filter(|&j| self.columns[j].is_none()).collect();
-            m.sort_unstable();
-            m.dedup();
-            m
-        };
-        if missing.is_empty() {
-            return;
-        }
-        let t0 = std::time::Instant::now();
-        // Batches of at most 256 nodes bound the right-hand-side block (3 columns a node).
-        for chunk in missing.chunks(256) {
-            self.solve_columns(chunk);
-        }
-        self.solves += 3 * missing.len();
-        self.solve_s += t0.elapsed().as_secs_f64();
-    }
-
-    fn solve_columns(&mut self, missing: &[usize]) {
-        let n_surf = self.surface.len();
-        let n_free = self.body.stats.free_dofs;
-        let mut rhs = Mat::<f64>::zeros(n_free, 3 * missing.len());
-        for (c, &j) in missing.iter().enumerate() {
-            if let Some(dof) = self.body.free_dof(self.surface.mesh_nodes[j]) {
-                for d in 0..3 {
-                    rhs[(dof + d, 3 * c + d)] = 1.0;
-                }
-            }
-        }
-        self.body.solve_in_place(&mut rhs);
-        for (c, &j) in missing.iter().enumerate() {
-            let mut block = vec![0.0; 9 * n_surf].into_boxed_slice();
-            for d in 0..3 {
-                for (i, &g) in self.surface.mesh_nodes.iter().enumerate() {
-                    if let Some(dof) = self.body.free_dof(g) {
-                        for k in 0..3 {
-                            block[d * 3 * n_surf + 3 * i + k] = rhs[(dof + k, 3 * c + d)];
-                        }
-                    }
-                }
-            }
-            self.columns[j] = Some(block);
-        }
-    }
-
-    pub fn has_column(&self, j: usize) -> bool {
-        self.columns[j].is_some()
-    }
-
-    /// Gᵢⱼ: displacement of surface node i (mm) per unit force (N) at surface node j.
-    /// Panics if the column of j was not ensured (an internal error).
-    pub fn block(&self, i: usize, j: usize) -> Matrix3<f64> {
-        let col = self.columns[j].as_ref().expect("compliance column ensured before use");
-        let n3 = 3 * self.surface.len();
-        Matrix3::from_fn(|k, d| col[d * n3 + 3 * i + k])
-    }
-
 }
 
 /// Settings of the contact solve.
@@ -546,7 +464,7 @@ impl Lcp<'_> {
                 continue;
             }
             // w = G₍·ⱼ₎ nₖ over the whole surface, then Dₘₖ = nₘ · w at each candidate.
-            let col = compliance.columns[self.candidates[k]].as_ref().expect("ensured");
+            let col = compliance.column(self.candidates[k]);
             let nk = self.normals[k];
             let column: Vec<f64> = self
                 .candidates
@@ -601,7 +519,7 @@ impl Lcp<'_> {
 mod tests {
     use super::*;
     use crate::fe::tests::box_mesh;
-    use crate::fe::Material;
+    use crate::fe::{ElasticBody, Material};
 
     const MATERIAL: Material = Material { young_modulus_mpa: 500.0, poisson_ratio: 0.4 };
 
@@ -616,7 +534,8 @@ mod tests {
         let mesh = box_mesh([16, 16, 6], [8.0, 8.0, 3.0]);
         let body = ElasticBody::new(&mesh, &MATERIAL).unwrap();
         let surface = ArticularSurface::new(&mesh);
-        let mut compliance = SurfaceCompliance::new(&body, &surface);
+        let store = ComplianceStore::new(&surface);
+        let mut compliance = SurfaceCompliance::new(&body, &surface, &store);
         let centre = Vector3::new(4.1, 3.9, 3.0 + 40.0 - 0.05);
         let state = pressed_state(&mut compliance, centre);
         assert!(state.active.len() > 5);
@@ -640,7 +559,8 @@ mod tests {
         let mesh = box_mesh([16, 16, 6], [8.0, 8.0, 3.0]);
         let body = ElasticBody::new(&mesh, &MATERIAL).unwrap();
         let surface = ArticularSurface::new(&mesh);
-        let mut compliance = SurfaceCompliance::new(&body, &surface);
+        let store = ComplianceStore::new(&surface);
+        let mut compliance = SurfaceCompliance::new(&body, &surface, &store);
         let centre = Vector3::new(4.1, 3.9, 3.0 + 40.0 - 0.05);
         let state = pressed_state(&mut compliance, centre);
         // Central differences with h = 1e-6 mm: small enough that no node changes status

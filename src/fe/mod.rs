@@ -15,10 +15,10 @@
 
 use std::time::Instant;
 
-use faer::prelude::*;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
 use faer::sparse::{SparseColMat, Triplet};
-use faer::{Mat, Side};
+use faer::{Conj, Mat, Par, Side};
 use rayon::prelude::*;
 
 use crate::mesh::GlenoidMesh;
@@ -62,7 +62,11 @@ pub struct ElasticBody {
     /// First free DOF of each node (`3·k`), or `None` for a fixed node.
     free_dof_of_node: Vec<Option<usize>>,
     n_free: usize,
-    llt: Llt<usize, f64>,
+    /// The Cholesky factor L (K = L Lᵀ after a fill-reducing permutation): its structure and
+    /// its values. Held apart (not as faer's `Llt`) so that each solve can say how parallel
+    /// it may be (`solve_in_place_with`).
+    symbolic: SymbolicCholesky<usize>,
+    l_values: Vec<f64>,
     pub stats: FeStats,
 }
 
@@ -162,9 +166,23 @@ impl ElasticBody {
             .map_err(|e| FeError::Factorisation(format!("{e:?}")))?;
         let assembly_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let symbolic = SymbolicLlt::try_new(stiffness.symbolic(), Side::Lower)
+        let symbolic =
+            factorize_symbolic_cholesky(stiffness.symbolic(), Side::Lower, SymmetricOrdering::Amd, Default::default())
+                .map_err(|e| FeError::Factorisation(format!("{e:?}")))?;
+        let mut l_values = vec![0.0; symbolic.len_val()];
+        let par = faer::get_global_parallelism();
+        let mut scratch = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
             .map_err(|e| FeError::Factorisation(format!("{e:?}")))?;
-        let llt = Llt::try_new_with_symbolic(symbolic, stiffness.as_ref(), Side::Lower)
+        symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut l_values,
+                stiffness.as_ref(),
+                Side::Lower,
+                Default::default(),
+                par,
+                MemStack::new(&mut scratch),
+                Default::default(),
+            )
             .map_err(|e| FeError::Factorisation(format!("{e:?}")))?;
         let stats = FeStats {
             free_dofs: n_free,
@@ -172,7 +190,7 @@ impl ElasticBody {
             assembly_s,
             factorisation_s: t1.elapsed().as_secs_f64(),
         };
-        Ok(Self { free_dof_of_node, n_free, llt, stats })
+        Ok(Self { free_dof_of_node, n_free, symbolic, l_values, stats })
     }
 
     pub fn n_nodes(&self) -> usize {
@@ -187,8 +205,20 @@ impl ElasticBody {
     /// Solves K U = F for several load cases at once (columns of `loads`, length = free DOFs);
     /// the solution overwrites `loads`.
     pub fn solve_in_place(&self, loads: &mut Mat<f64>) {
+        self.solve_in_place_with(loads, faer::get_global_parallelism());
+    }
+
+    /// As `solve_in_place`, with the parallelism of the triangular solves given: `Par::Seq`
+    /// keeps a solve on the calling thread (and its result independent of the thread count).
+    pub fn solve_in_place_with(&self, loads: &mut Mat<f64>, par: Par) {
         debug_assert_eq!(loads.nrows(), self.n_free);
-        self.llt.solve_in_place(loads.as_mut());
+        let mut scratch = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(loads.ncols(), par));
+        LltRef::<'_, usize, f64>::new(&self.symbolic, &self.l_values).solve_in_place_with_conj(
+            Conj::No,
+            loads.as_mut(),
+            par,
+            MemStack::new(&mut scratch),
+        );
     }
 
     /// Displacements of every node (mm) under point forces (node, force in N).

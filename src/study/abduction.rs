@@ -188,7 +188,7 @@ pub fn run_abduction_on(loaded: &LoadedScenario, setup: &AbductionSetup, prepare
     };
     let algorithm = qp_algorithm(s.sharing.algorithm);
     let unit_names: Vec<String> = setup.units.iter().map(|u| u.name.clone()).collect();
-    let mut compliance = SurfaceCompliance::new(&prepared.body, &prepared.surface);
+    let mut compliance = prepared.compliance();
     let seated = setup.frame.seated_head_centre_mm(head_radius_mm);
     let t_sweep = Instant::now();
     let mut poses = Vec::new();

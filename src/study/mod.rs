@@ -21,7 +21,7 @@ use std::time::Instant;
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::contact::{ArticularSurface, ContactSettings, ContactState, SurfaceCompliance};
+use crate::contact::{ArticularSurface, ComplianceStore, ContactSettings, ContactState, SurfaceCompliance};
 use crate::fe::{ElasticBody, FeError, Material};
 use crate::mesh::generator::{generate_cap, CapGeometry, MeshControls};
 use crate::mesh::quality::QualityReport;
@@ -83,7 +83,16 @@ pub struct PreparedImplant {
     pub quality: QualityReport,
     pub body: ElasticBody,
     pub surface: ArticularSurface,
+    /// Compliance columns built so far on this glenoid, shared by every solve on it.
+    pub compliance: ComplianceStore,
     pub times: PhaseTimes,
+}
+
+impl PreparedImplant {
+    /// A view of the shared compliance for one solver (it counts its own solves and time).
+    pub fn compliance(&self) -> SurfaceCompliance<'_> {
+        SurfaceCompliance::new(&self.body, &self.surface, &self.compliance)
+    }
 }
 
 /// Generates (or reads) the mesh, checks it, assembles and factorises the glenoid.
@@ -99,13 +108,14 @@ pub fn prepare_implant(loaded: &LoadedScenario) -> Result<PreparedImplant, Study
     let material = Material { young_modulus_mpa: s.material.young_modulus_mpa, poisson_ratio: s.material.poisson_ratio };
     let body = ElasticBody::new(&mesh, &material).map_err(|source| StudyError::Fe { context: mesh.source.clone(), source })?;
     let surface = ArticularSurface::new(&mesh);
+    let compliance = ComplianceStore::new(&surface);
     let times = PhaseTimes {
         mesh_s,
         assembly_s: body.stats.assembly_s,
         factorisation_s: body.stats.factorisation_s,
         ..Default::default()
     };
-    Ok(PreparedImplant { mesh, quality, body, surface, times })
+    Ok(PreparedImplant { mesh, quality, body, surface, compliance, times })
 }
 
 pub fn cap_geometry(loaded: &LoadedScenario) -> CapGeometry {
@@ -240,7 +250,7 @@ pub fn run_contact_study(loaded: &LoadedScenario) -> Result<ContactStudyResult, 
     let applied = Vector3::from(load.head_force_n);
     let prepared = prepare_implant(loaded)?;
     let mut times = prepared.times.clone();
-    let mut compliance = SurfaceCompliance::new(&prepared.body, &prepared.surface);
+    let mut compliance = prepared.compliance();
     let radius = s.implant.head_radius_mm;
     let seated = Vector3::new(0.0, 0.0, radius);
     // First guess: the head where a frictionless sphere-in-sphere joint balances the load.
