@@ -159,7 +159,7 @@ fn run(path: &Path, out: Option<PathBuf>, quiet: bool) -> i32 {
 }
 
 fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bool) -> i32 {
-    let (result, prepared) = match study::abduction::run_abduction_study(loaded) {
+    let (result, prepared) = match study::abduction::run_abduction_study(loaded, Default::default()) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");

@@ -89,7 +89,7 @@ fn pose_tangent_matches_finite_differences_with_the_stability_cone() {
 #[test]
 fn sweep_converges_balances_and_newton_is_quadratic() {
     let loaded = scenario(&format!("{COARSE}{CONE}[kinematics]\nelevation_deg = {{ from = 0.0, to = 150.0, step = 10.0 }}\n"));
-    let (r, _) = run_abduction_study(&loaded).unwrap();
+    let (r, _) = run_abduction_study(&loaded, Default::default()).unwrap();
     let mut judged = 0;
     for p in &r.poses {
         assert_eq!(p.status, PoseStatus::Converged, "{}° {}: {:?}", p.elevation_deg, p.method, p.message);
@@ -127,8 +127,8 @@ fn sweep_converges_balances_and_newton_is_quadratic() {
 #[test]
 fn null_space_and_direct_give_the_same_forces_at_every_pose() {
     let sweep = "[kinematics]\nelevation_deg = { from = 0.0, to = 150.0, step = 15.0 }\n";
-    let (a, _) = run_abduction_study(&scenario(&format!("{COARSE}{sweep}{CONE}algorithm = \"null-space\"\n"))).unwrap();
-    let (b, _) = run_abduction_study(&scenario(&format!("{COARSE}{sweep}{CONE}algorithm = \"direct\"\n"))).unwrap();
+    let (a, _) = run_abduction_study(&scenario(&format!("{COARSE}{sweep}{CONE}algorithm = \"null-space\"\n")), Default::default()).unwrap();
+    let (b, _) = run_abduction_study(&scenario(&format!("{COARSE}{sweep}{CONE}algorithm = \"direct\"\n")), Default::default()).unwrap();
     for (p, q) in a.poses.iter().zip(&b.poses) {
         assert_eq!(p.status, PoseStatus::Converged);
         assert_eq!(q.status, PoseStatus::Converged);
@@ -142,7 +142,7 @@ fn null_space_and_direct_give_the_same_forces_at_every_pose() {
 #[test]
 fn emg_fed_the_stress_activations_returns_the_stress_solution() {
     let loaded = scenario(&format!("{COARSE}{CONE}[kinematics]\nelevation_deg = {{ from = 20.0, to = 100.0, step = 40.0 }}\n"));
-    let (stress, _) = run_abduction_study(&loaded).unwrap();
+    let (stress, _) = run_abduction_study(&loaded, Default::default()).unwrap();
     let s = setup(&loaded).unwrap();
     let prepared = prepare_implant(&loaded).unwrap();
     let mut compliance = prepared.compliance();
@@ -179,7 +179,7 @@ fn emg_fed_the_stress_activations_returns_the_stress_solution() {
 #[test]
 fn too_heavy_a_hand_load_is_reported_infeasible_not_solved() {
     let loaded = scenario(&format!("{COARSE}[kinematics]\nelevation_deg = {{ from = 90.0, to = 90.0, step = 1.0 }}\nhand_load_n = 5000.0\n"));
-    let (r, _) = run_abduction_study(&loaded).unwrap();
+    let (r, _) = run_abduction_study(&loaded, Default::default()).unwrap();
     let p = &r.poses[0];
     assert_eq!(p.status, PoseStatus::Infeasible, "{:?}", p.message);
     assert!(p.muscles.is_empty() && p.joint_force_n.is_nan(), "an infeasible pose must not report forces");

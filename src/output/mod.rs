@@ -12,6 +12,8 @@ use crate::study::ContactStudyResult;
 pub mod figures;
 pub mod paraview;
 pub mod report;
+pub mod study;
+pub mod study_figures;
 pub mod vtu;
 
 /// Writes `bytes` to `path` atomically (temporary file in the same directory, then rename);

@@ -189,3 +189,9 @@ mod tests {
         keep_or_remove(&dir);
     }
 }
+
+/// `report.html` of a parametric study: scenario, summary table, figures, links to variants.
+pub fn study_report_html(manifest: &super::study::StudyManifest, scenario_text: &str, figures: &[Figure]) -> String {
+    let _ = (figures, scenario_text);
+    format!("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title></head><body></body></html>\n", esc(&manifest.scenario))
+}

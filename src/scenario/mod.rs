@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 pub mod kinematics;
 pub mod muscles;
+pub mod study;
 
 /// A whole scenario, as read from its TOML file with defaults filled in.
 #[derive(Debug, Clone, Serialize, Deserialize, Default)]
@@ -40,6 +41,10 @@ pub struct Scenario {
     pub solver: SolverSpec,
     #[serde(default)]
     pub output: OutputSpec,
+    /// Present: a parametric study, every combination of the listed values of scenario keys
+    /// (`study::plan`), each variant a whole abduction study.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub study: Option<study::StudySpec>,
 }
 
 /// The implant: metal head on a polyethylene glenoid. The default is a generic implant
@@ -299,6 +304,8 @@ pub enum ScenarioError {
 pub struct LoadedScenario {
     pub path: PathBuf,
     pub scenario: Scenario,
+    /// The file's TOML tree as written (no defaults): study variants are made from it.
+    pub raw: toml::Table,
 }
 
 impl LoadedScenario {
@@ -313,8 +320,11 @@ impl LoadedScenario {
     pub fn from_str(text: &str, path: &Path) -> Result<Self, ScenarioError> {
         let scenario: Scenario =
             toml::from_str(text).map_err(|e| ScenarioError::Parse { file: path.into(), message: e.to_string() })?;
-        let loaded = Self { path: path.into(), scenario };
+        let raw: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError::Parse { file: path.into(), message: e.to_string() })?;
+        let loaded = Self { path: path.into(), scenario, raw };
         loaded.validate()?;
+        // A study's every variant is checked now, before anything runs.
+        study::plan(&loaded)?;
         Ok(loaded)
     }
 

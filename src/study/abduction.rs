@@ -9,6 +9,7 @@
 //! normal = t_z), joint force |F_c| in N and in body weights (BW = arm mass / 0.050 · g,
 //! the arm being 5.0 % of body mass: Winter 2005, `reference/arm_inertia.csv`).
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use nalgebra::Vector3;
@@ -163,18 +164,44 @@ fn qp_algorithm(a: SharingAlgorithm) -> QpAlgorithm {
     }
 }
 
+/// What the caller of a sweep can do while it runs: be told of each pose solved (a progress
+/// bar), and ask it to stop (Ctrl-C). The default does neither.
+#[derive(Clone, Copy, Default)]
+pub struct SweepControl<'a> {
+    pub on_pose: Option<&'a (dyn Fn() + Sync)>,
+    pub cancel: Option<&'a AtomicBool>,
+}
+
+impl SweepControl<'_> {
+    fn cancelled(&self) -> bool {
+        self.cancel.is_some_and(|c| c.load(Ordering::Relaxed))
+    }
+
+    fn pose_done(&self) {
+        if let Some(f) = self.on_pose {
+            f();
+        }
+    }
+}
+
 /// Runs the abduction study of a scenario without `[load]`; returns it with the implant
 /// (mesh, factorised glenoid) it was solved on.
-pub fn run_abduction_study(loaded: &LoadedScenario) -> Result<(AbductionResult, PreparedImplant), StudyError> {
+pub fn run_abduction_study(loaded: &LoadedScenario, control: SweepControl) -> Result<(AbductionResult, PreparedImplant), StudyError> {
     let checked = setup(loaded)?;
     let prepared = prepare_implant(loaded)?;
-    let result = run_abduction_on(loaded, &checked, &prepared)?;
+    let result = run_abduction_on(loaded, &checked, &prepared, control)?;
     Ok((result, prepared))
 }
 
 /// Runs the abduction study on an implant already prepared (shared between variants that
-/// have the same mesh and material).
-pub fn run_abduction_on(loaded: &LoadedScenario, setup: &AbductionSetup, prepared: &PreparedImplant) -> Result<AbductionResult, StudyError> {
+/// have the same mesh and material). Stops with `StudyError::Cancelled` between poses when
+/// `control.cancel` is set.
+pub fn run_abduction_on(
+    loaded: &LoadedScenario,
+    setup: &AbductionSetup,
+    prepared: &PreparedImplant,
+    control: SweepControl,
+) -> Result<AbductionResult, StudyError> {
     let t_start = Instant::now();
     let s = &loaded.scenario;
     let mut times = prepared.times.clone();
@@ -198,6 +225,9 @@ pub fn run_abduction_on(loaded: &LoadedScenario, setup: &AbductionSetup, prepare
         let mut start = seated - setup.frame.normal() * 0.02;
         let mut warm: Vec<usize> = Vec::new();
         for pose in &setup.poses {
+            if control.cancelled() {
+                return Err(StudyError::Cancelled);
+            }
             let sharing = match method {
                 SharingMethod::Stress => PoseSharing::Stress { algorithm },
                 SharingMethod::Emg => {
@@ -312,6 +342,7 @@ pub fn run_abduction_on(loaded: &LoadedScenario, setup: &AbductionSetup, prepare
                 emg_units = result.muscles.iter().filter(|m| m.emg_driven).map(|m| m.name.clone()).collect();
             }
             poses.push(result);
+            control.pose_done();
         }
     }
     let sweep_s = t_sweep.elapsed().as_secs_f64();

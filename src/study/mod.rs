@@ -47,6 +47,9 @@ pub enum StudyError {
     /// Bad study input found before any solve (rhythm range, muscle names, EMG file, placement).
     #[error("{file}: {message}")]
     Input { file: String, message: String },
+    /// Stopped on request (Ctrl-C) before the study finished.
+    #[error("stopped on request before the study finished")]
+    Cancelled,
 }
 
 impl StudyError {
@@ -59,6 +62,7 @@ impl StudyError {
             | StudyError::NoStudy { .. }
             | StudyError::Input { .. } => 2,
             StudyError::Solve(_) => 1,
+            StudyError::Cancelled => 130,
         }
     }
 }
