@@ -3,7 +3,7 @@
 //! A rigid metal humeral head (sphere) is pressed into a linear-elastic polyethylene glenoid
 //! implant by the muscles and external loads. Data flows one way through the modules:
 //!
-//! `scenario → geometry, mesh → fe, muscle → contact, sharing → solve → study → output`
+//! `scenario → geometry, mesh → fe, muscle → contact, sharing → solve → study → output → parametric`
 //!
 //! See ARCHITECTURE.md for the codemap and the path one pose takes through the code.
 
@@ -13,6 +13,7 @@ pub mod geometry;
 pub mod mesh;
 pub mod muscle;
 pub mod output;
+pub mod parametric;
 pub mod scenario;
 pub mod sharing;
 pub mod solve;

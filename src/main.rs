@@ -9,6 +9,8 @@ use clap::{Parser, Subcommand};
 use glenosim::scenario::LoadedScenario;
 use glenosim::study;
 
+mod progress;
+
 #[derive(Parser)]
 #[command(name = "glenosim", version, about = "Total shoulder arthroplasty under load: contact, muscles, force sharing")]
 struct Cli {
@@ -24,9 +26,26 @@ enum Command {
         /// Output directory (default: out/<scenario file stem>/).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Print nothing but errors.
+        /// Print nothing but errors (no progress bar either).
         #[arg(long, short)]
         quiet: bool,
+        /// Threads: variants of a study (and compliance blocks) solved side by side. Default:
+        /// the machine's cores.
+        #[arg(long, short, value_parser = clap::value_parser!(u16).range(1..))]
+        jobs: Option<u16>,
+        /// Run only the I-th of N slices of a study's variants (e.g. 2/3); join the slices'
+        /// output directories with `glenosim merge`.
+        #[arg(long, value_parser = parse_shard)]
+        shard: Option<(usize, usize)>,
+    },
+    /// Join the output directories of a study's shards into the outputs of the whole study.
+    Merge {
+        /// The shards' output directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where the whole study is written.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Validate a scenario and print it fully resolved, defaults included.
     Check { scenario: PathBuf },
@@ -42,7 +61,11 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let code = match cli.command {
-        Command::Run { scenario, out, quiet } => run(&scenario, out, quiet),
+        Command::Run { scenario, out, quiet, jobs, shard } => {
+            let jobs = jobs.map(usize::from).unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            run(&scenario, out, quiet, jobs, shard)
+        }
+        Command::Merge { dirs, out } => merge(&dirs, &out),
         Command::Check { scenario } => check(&scenario),
         Command::Mesh { scenario, output } => mesh(&scenario, &output),
     };
@@ -99,7 +122,17 @@ fn mesh(path: &Path, output: &Path) -> i32 {
     }
 }
 
-fn run(path: &Path, out: Option<PathBuf>, quiet: bool) -> i32 {
+/// `I/N` with 1 ≤ I ≤ N.
+fn parse_shard(text: &str) -> Result<(usize, usize), String> {
+    let (i, n) = text.split_once('/').ok_or_else(|| format!("expected I/N (e.g. 2/3), got {text:?}"))?;
+    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| format!("I in I/N must be a whole number, got {i:?}"))?, n.trim().parse().map_err(|_| format!("N in I/N must be a whole number, got {n:?}"))?);
+    if n == 0 || i == 0 || i > n {
+        return Err(format!("expected 1 ≤ I ≤ N in I/N, got {i}/{n}"));
+    }
+    Ok((i, n))
+}
+
+fn run(path: &Path, out: Option<PathBuf>, quiet: bool, jobs: usize, shard: Option<(usize, usize)>) -> i32 {
     let loaded = match load(path) {
         Ok(l) => l,
         Err(code) => return code,
@@ -108,8 +141,15 @@ fn run(path: &Path, out: Option<PathBuf>, quiet: bool) -> i32 {
         let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scenario".into());
         PathBuf::from("out").join(stem)
     });
+    if loaded.scenario.study.is_some() {
+        return progress::run_parametric(path, &loaded, &out_dir, quiet, jobs, shard);
+    }
+    if shard.is_some() {
+        eprintln!("error: --shard slices the variants of a study; {} has no [study]", path.display());
+        return 2;
+    }
     if loaded.scenario.load.is_none() {
-        return run_abduction(path, &loaded, &out_dir, quiet);
+        return progress::with_pool(jobs, || run_abduction(path, &loaded, &out_dir, quiet));
     }
     let result = match study::run_contact_study(&loaded) {
         Ok(r) => r,
@@ -159,18 +199,32 @@ fn run(path: &Path, out: Option<PathBuf>, quiet: bool) -> i32 {
 }
 
 fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bool) -> i32 {
-    let (result, prepared) = match study::abduction::run_abduction_study(loaded, Default::default()) {
+    let poses = study::abduction::setup(loaded).map(|s| s.poses.len() * loaded.scenario.sharing.methods.len()).unwrap_or(0);
+    let bar = progress::bar(poses as u64, quiet);
+    let on_pose = || bar.inc(1);
+    let control = study::abduction::SweepControl { on_pose: Some(&on_pose), cancel: Some(progress::stop_flag()) };
+    let outcome = study::abduction::run_abduction_study(loaded, control);
+    bar.finish_and_clear();
+    let (result, prepared) = match outcome {
         Ok(r) => r,
+        Err(study::StudyError::Cancelled) => {
+            eprintln!("stopped: nothing written (a sweep is written whole or not at all)");
+            return 130;
+        }
         Err(e) => {
             eprintln!("error: {e}");
             return e.exit_code();
         }
     };
-    let written = glenosim::output::write_abduction_study(out_dir, &path.display().to_string(), &result)
-        .and_then(|mut files| {
-            files.extend(write_abduction_extras(path, loaded, out_dir, &result, &prepared)?);
-            Ok(files)
-        });
+    let written = glenosim::output::write_abduction_outputs(
+        out_dir,
+        &path.display().to_string(),
+        &loaded.resolved_toml(),
+        &loaded.scenario.output,
+        &result,
+        &prepared.mesh,
+        &prepared.surface,
+    );
     let files = match written {
         Ok(f) => f,
         Err(e) => {
@@ -204,34 +258,23 @@ fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bo
     }
 }
 
-/// The optional outputs of an abduction study (`[output]` figures, report, paraview); returns
-/// what was written, relative to `out_dir` (directories summarised).
-fn write_abduction_extras(
-    path: &Path,
-    loaded: &LoadedScenario,
-    out_dir: &Path,
-    result: &glenosim::study::abduction::AbductionResult,
-    prepared: &study::PreparedImplant,
-) -> std::io::Result<Vec<String>> {
-    use glenosim::output::{figures, paraview, report};
-    let out = &loaded.scenario.output;
-    let angles = &out.pressure_map_angles_deg;
-    let mut written = Vec::new();
-    let figures = if out.figures {
-        let f = figures::write_study_figures(&out_dir.join("figures"), result, &prepared.surface, angles)?;
-        written.push(format!("figures/ ({} SVG + PNG)", f.len()));
-        f
-    } else if out.report {
-        figures::render_study_figures(result, &prepared.surface, angles)?
-    } else {
-        Vec::new()
-    };
-    if out.report {
-        written.push(report::write_report(out_dir, &path.display().to_string(), &loaded.resolved_toml(), result, &figures)?);
+fn merge(dirs: &[PathBuf], out: &Path) -> i32 {
+    match glenosim::parametric::merge(dirs, out) {
+        Ok(m) => {
+            use glenosim::output::study::VariantStatus;
+            let failed = m.variants.iter().filter(|v| v.status == VariantStatus::Failed).count();
+            let unconverged = m.variants.iter().filter(|v| v.status == VariantStatus::DoneWithUnconverged).count();
+            println!("merged {} slices: {} variants of {} into {}", dirs.len(), m.variants.len(), m.scenario, out.display());
+            if failed + unconverged > 0 {
+                eprintln!("warning: {failed} variant(s) failed, {unconverged} with unconverged poses (see study_summary.csv)");
+                3
+            } else {
+                0
+            }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            2
+        }
     }
-    if out.paraview {
-        let pvd = paraview::write_paraview_series(&out_dir.join("paraview"), result, &prepared.mesh, &prepared.surface)?;
-        written.push(format!("paraview/ ({})", pvd.join(", ")));
-    }
-    Ok(written)
 }

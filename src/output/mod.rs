@@ -6,6 +6,9 @@
 use std::io::Write;
 use std::path::Path;
 
+use crate::contact::ArticularSurface;
+use crate::mesh::GlenoidMesh;
+use crate::scenario::OutputSpec;
 use crate::study::abduction::{AbductionResult, PoseResult, PoseStatus};
 use crate::study::ContactStudyResult;
 
@@ -194,4 +197,38 @@ pub fn write_abduction_study(dir: &Path, scenario: &str, result: &AbductionResul
         write_atomic(&dir.join(name), bytes)?;
     }
     Ok(files.iter().map(|(n, _)| n.to_string()).collect())
+}
+
+/// Every result file of an abduction study into `dir`: `results.csv`, `poses.json` and
+/// `summary.json`, then as `[output]` asks the figures (`figures/`), `report.html` and the
+/// ParaView series (`paraview/`). `scenario_name` names the scenario file, `scenario_toml` is
+/// its resolved text (shown in the report). Returns what was written (directories summarised).
+pub fn write_abduction_outputs(
+    dir: &Path,
+    scenario_name: &str,
+    scenario_toml: &str,
+    out: &OutputSpec,
+    result: &AbductionResult,
+    mesh: &GlenoidMesh,
+    surface: &ArticularSurface,
+) -> std::io::Result<Vec<String>> {
+    let mut written = write_abduction_study(dir, scenario_name, result)?;
+    let angles = &out.pressure_map_angles_deg;
+    let drawn = if out.figures {
+        let f = figures::write_study_figures(&dir.join("figures"), result, surface, angles)?;
+        written.push(format!("figures/ ({} SVG + PNG)", f.len()));
+        f
+    } else if out.report {
+        figures::render_study_figures(result, surface, angles)?
+    } else {
+        Vec::new()
+    };
+    if out.report {
+        written.push(report::write_report(dir, scenario_name, scenario_toml, result, &drawn)?);
+    }
+    if out.paraview {
+        let pvd = paraview::write_paraview_series(&dir.join("paraview"), result, mesh, surface)?;
+        written.push(format!("paraview/ ({})", pvd.join(", ")));
+    }
+    Ok(written)
 }

@@ -103,6 +103,11 @@ pub struct StudyManifest {
     /// `[I, N]` for the I-th of N shards (1-based); absent for a whole study.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard: Option<[usize; 2]>,
+    /// The study file's text (shown in the report) and its `[output]` switches for the
+    /// study's figures and report: what `merge` needs to write the same files.
+    pub scenario_text: String,
+    pub figures: bool,
+    pub report: bool,
     /// The records of the variants this run holds, by index.
     pub variants: Vec<VariantRecord>,
 }
@@ -219,16 +224,10 @@ pub fn write_manifest(dir: &Path, manifest: &StudyManifest) -> io::Result<()> {
 }
 
 /// Writes the study files of a whole study into `dir` (its variants already under
-/// `dir/variants/`): `study.csv`, `study_summary.csv`, `study.json`, and, as `[output]`
-/// asks, the summary figures and `report.html`. `scenario_text` is the study file's text
-/// (shown in the report). Returns the names written.
-pub fn write_study_outputs(
-    dir: &Path,
-    manifest: &StudyManifest,
-    scenario_text: &str,
-    figures: bool,
-    report: bool,
-) -> io::Result<Vec<String>> {
+/// `dir/variants/`): `study.csv`, `study_summary.csv`, `study.json`, and, as the manifest's
+/// `[output]` switches ask, the summary figures and `report.html`. Returns the names written.
+pub fn write_study_outputs(dir: &Path, manifest: &StudyManifest) -> io::Result<Vec<String>> {
+    let (figures, report) = (manifest.figures, manifest.report);
     let mut written = Vec::new();
     let study = study_csv(dir, manifest)?;
     write_atomic(&dir.join("study.csv"), &study)?;
@@ -249,9 +248,30 @@ pub fn write_study_outputs(
     }
     if report {
         let figs: Vec<_> = rendered.iter().map(|f| f.figure.clone()).collect();
-        let html = super::report::study_report_html(manifest, scenario_text, &figs);
+        let html = super::report::study_report_html(manifest, &manifest.scenario_text, &figs);
         write_atomic(&dir.join("report.html"), html.as_bytes())?;
         written.push("report.html".to_string());
     }
     Ok(written)
+}
+
+/// The summary rows of a finished abduction study, one per method.
+pub fn method_rows(result: &crate::study::abduction::AbductionResult) -> Vec<MethodRow> {
+    super::method_summaries(result)
+        .into_iter()
+        .map(|m| MethodRow {
+            method: m.method,
+            poses: m.poses,
+            converged: m.converged,
+            peak_joint_force_n: m.peak_joint_force_n,
+            peak_joint_force_bw: m.peak_joint_force_bw,
+            peak_joint_force_elevation_deg: m.peak_joint_force_elevation_deg,
+            translation_si_range_mm: m.translation_si_range_mm,
+            translation_ap_range_mm: m.translation_ap_range_mm,
+            peak_pressure_mpa: m.peak_pressure_mpa,
+            peak_pressure_elevation_deg: m.peak_pressure_elevation_deg,
+            contact_area_90_mm2: m.at_90_deg.as_ref().map_or(f64::NAN, |a| a.contact_area_mm2),
+            elevation_90_deg: m.at_90_deg.as_ref().map_or(f64::NAN, |a| a.elevation_deg),
+        })
+        .collect()
 }
