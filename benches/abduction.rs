@@ -17,8 +17,13 @@ fn benches(c: &mut Criterion) {
     let loaded = LoadedScenario::from_file(&path).unwrap();
     let checked = setup(&loaded).unwrap();
     c.bench_function("baseline_factorise/default", |b| b.iter(|| prepare_implant(&loaded).unwrap()));
-    let prepared = prepare_implant(&loaded).unwrap();
-    c.bench_function("sweep/tsa_abduction", |b| b.iter(|| run_abduction_on(&loaded, &checked, &prepared, Default::default()).unwrap()));
+    let mut prepared = prepare_implant(&loaded).unwrap();
+    c.bench_function("sweep/tsa_abduction", |b| {
+        b.iter(|| {
+            prepared.clear_compliance();
+            run_abduction_on(&loaded, &checked, &prepared, Default::default()).unwrap()
+        })
+    });
 }
 
 criterion_group! {

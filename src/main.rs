@@ -84,7 +84,20 @@ fn check(path: &Path) -> i32 {
         Ok(loaded) => {
             println!("# {}: valid. Resolved scenario, defaults included:", path.display());
             print!("{}", loaded.resolved_toml());
-            0
+            match glenosim::scenario::study::plan(&loaded) {
+                Ok(variants) if !variants.is_empty() => {
+                    println!("\n# The study's {} variants (each a whole abduction study):", variants.len());
+                    for v in &variants {
+                        println!("#   {}: {}", v.id(), v.label());
+                    }
+                    0
+                }
+                Ok(_) => 0,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    2
+                }
+            }
         }
         Err(code) => code,
     }

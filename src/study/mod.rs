@@ -97,6 +97,11 @@ impl PreparedImplant {
     pub fn compliance(&self) -> SurfaceCompliance<'_> {
         SurfaceCompliance::new(&self.body, &self.surface, &self.compliance)
     }
+
+    /// Forgets every compliance column built so far (benchmarks of a cold start).
+    pub fn clear_compliance(&mut self) {
+        self.compliance = ComplianceStore::new(&self.surface);
+    }
 }
 
 /// Generates (or reads) the mesh, checks it, assembles and factorises the glenoid.
