@@ -15,6 +15,10 @@
 //! and every figure's caption says which poses were left out. Text in PNGs is drawn with the
 //! bundled DejaVu Sans (`assets/fonts/`), so no system font library is needed; the SVGs name
 //! the `sans-serif` family. Each file is written whole (temporary name, then rename).
+//!
+//! The line charts (`LineFigure`: panels in a grid over a numeric or categorical x axis, a
+//! legend wrapped into rows, a text scale) also draw a parametric study's summary figures
+//! (`study_figures`).
 
 use std::fmt::Write as _;
 use std::io;
@@ -34,14 +38,27 @@ use super::write_atomic;
 const FONT: &str = "sans-serif";
 static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
-/// Line colours of the methods, in the order of `AbductionResult::methods`.
-const METHOD_COLOURS: [RGBColor; 5] =
-    [RGBColor(31, 119, 180), RGBColor(230, 110, 0), RGBColor(44, 160, 44), RGBColor(200, 30, 40), RGBColor(120, 80, 170)];
+/// Line colours, in order: the methods of an abduction study (`AbductionResult::methods`),
+/// the series of a study's summary figures.
+pub(super) const COLOURS: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(230, 110, 0),
+    RGBColor(44, 160, 44),
+    RGBColor(200, 30, 40),
+    RGBColor(120, 80, 170),
+    RGBColor(140, 86, 75),
+    RGBColor(220, 90, 180),
+    RGBColor(110, 110, 110),
+    RGBColor(170, 170, 20),
+    RGBColor(20, 180, 200),
+];
 const GRID: RGBColor = RGBColor(228, 228, 228);
 /// Fill of the glenoid face where there is no contact.
 const NO_CONTACT: RGBColor = RGBColor(215, 215, 215);
-/// Header band of each figure (title, caption line, legend), px.
+/// Header band of each figure (title, caption line, one row of legend), px.
 const HEADER_PX: u32 = 96;
+/// Height of each further row of a wrapped legend, px.
+const LEGEND_ROW_PX: u32 = 30;
 
 /// A figure of the study: its file stem (`<stem>.svg`, `<stem>.png`), what it shows, and its
 /// SVG text (for inlining in the report).
@@ -144,7 +161,7 @@ fn elevation_range(result: &AbductionResult) -> (f64, f64) {
     if hi > lo { (lo, hi) } else { (lo - 1.0, hi + 1.0) }
 }
 
-fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+pub(super) fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     values.filter(|v| v.is_finite()).fold(None, |r, v| Some(r.map_or((v, v), |(a, b): (f64, f64)| (a.min(v), b.max(v)))))
 }
 
@@ -162,31 +179,58 @@ fn value_range(series: &[Line], from_zero: bool) -> (f64, f64) {
     (if from_zero && lo >= 0.0 { 0.0 } else { lo - pad }, hi + pad)
 }
 
-struct Line {
-    colour: RGBColor,
-    /// Stroke width, px: wider for earlier methods, so that coinciding lines stay visible.
-    width: u32,
-    segments: Vec<Vec<(f64, f64)>>,
+/// One series of a line chart: points (x, y), broken where `segments` are.
+pub(super) struct Line {
+    pub(super) colour: RGBColor,
+    /// Stroke width, px ([`line_width`]).
+    pub(super) width: u32,
+    pub(super) segments: Vec<Vec<(f64, f64)>>,
 }
 
-/// A line chart panel against arm elevation.
-struct Panel {
-    title: String,
-    y_desc: String,
-    lines: Vec<Line>,
-    from_zero: bool,
+/// Stroke width of the `i`-th of `n` lines, px: wider for earlier ones, so that coinciding
+/// lines stay visible.
+pub(super) fn line_width(i: usize, n: usize) -> u32 {
+    2 + 2 * (n.saturating_sub(1 + i) as u32).min(2)
+}
+
+/// A line chart panel; its x axis is the figure's.
+pub(super) struct Panel {
+    pub(super) title: String,
+    pub(super) y_desc: String,
+    pub(super) lines: Vec<Line>,
+    pub(super) from_zero: bool,
     /// A right axis showing the left axis times a factor (e.g. N → % body weight).
-    secondary: Option<(f64, String)>,
+    pub(super) secondary: Option<(f64, String)>,
 }
 
-struct LineFigure {
-    title: String,
-    note: String,
-    methods: Vec<(&'static str, RGBColor)>,
-    x_range: (f64, f64),
-    panels: Vec<Panel>,
-    grid: (usize, usize),
-    panel_px: (u32, u32),
+/// The x axis shared by the panels of a line figure.
+pub(super) struct XAxis {
+    /// Axis label, with units.
+    pub(super) desc: String,
+    pub(super) range: (f64, f64),
+    /// A categorical axis: the label of each position 0, 1, …, k−1 (the range should be
+    /// −0.5 to k−0.5); `None` for a numeric axis.
+    pub(super) categories: Option<Vec<String>>,
+}
+
+/// Panels of line charts in a grid, under a header with title, note and legend.
+pub(super) struct LineFigure {
+    pub(super) title: String,
+    pub(super) note: String,
+    /// (entry, colour) of each line, in the order of the panels' lines.
+    pub(super) legend: Vec<(String, RGBColor)>,
+    /// Said after the legend entries (what they are).
+    pub(super) legend_title: String,
+    pub(super) x: XAxis,
+    pub(super) panels: Vec<Panel>,
+    /// (rows, columns).
+    pub(super) grid: (usize, usize),
+    pub(super) panel_px: (u32, u32),
+    /// Multiplies every text size and the space for it (1 for the abduction figures, whose
+    /// smallest text, size 15, is about 12 px high: plotters draws size s at s / 1.24 px).
+    pub(super) text_scale: f64,
+    /// Said in a panel without any point.
+    pub(super) no_data: String,
 }
 
 /// One pressure map panel: a method at the pose nearest a requested angle.
@@ -199,7 +243,7 @@ struct Map {
     trajectory: Vec<Vec<(f64, f64)>>,
 }
 
-struct PressureFigure {
+pub(super) struct PressureFigure {
     title: String,
     note: String,
     /// Surface node positions projected on the face (AP, SI), mm; triangles; rim loop.
@@ -213,28 +257,42 @@ struct PressureFigure {
     max_pressure_mpa: f64,
 }
 
-enum Plot {
+/// A figure to draw as SVG or PNG.
+pub(super) enum Plot {
     Lines(LineFigure),
     Pressure(PressureFigure),
 }
 
 fn method_colours(result: &AbductionResult) -> Vec<(&'static str, RGBColor)> {
-    result.methods.iter().enumerate().map(|(i, &m)| (m, METHOD_COLOURS[i % METHOD_COLOURS.len()])).collect()
+    result.methods.iter().enumerate().map(|(i, &m)| (m, COLOURS[i % COLOURS.len()])).collect()
 }
 
 fn lines_of(result: &AbductionResult, value: &dyn Fn(&PoseResult) -> Option<f64>) -> Vec<Line> {
-    let n = result.methods.len() as u32;
+    let n = result.methods.len();
     method_colours(result)
         .into_iter()
         .enumerate()
-        .map(|(i, (method, colour))| Line { colour, width: 2 + 2 * (n - 1 - i as u32).min(2), segments: segments(result, method, value) })
+        .map(|(i, (method, colour))| Line { colour, width: line_width(i, n), segments: segments(result, method, value) })
         .collect()
 }
 
 /// The four figures with their (stem, title, caption).
 fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64]) -> Vec<((String, String, String), Plot)> {
-    let methods = method_colours(result);
-    let x_range = elevation_range(result);
+    let legend: Vec<(String, RGBColor)> = method_colours(result).into_iter().map(|(m, c)| (m.to_string(), c)).collect();
+    let lines_figure = |title: String, note: &str, panels: Vec<Panel>, grid: (usize, usize), panel_px: (u32, u32)| {
+        Plot::Lines(LineFigure {
+            title,
+            note: note.to_string(),
+            legend: legend.clone(),
+            legend_title: "force-sharing method".into(),
+            x: XAxis { desc: "arm elevation (°)".into(), range: elevation_range(result), categories: None },
+            panels,
+            grid,
+            panel_px,
+            text_scale: 1.0,
+            no_data: "no converged pose".into(),
+        })
+    };
     let note = left_out_note(result, false);
     let long_note = left_out_note(result, true);
     let mut out = Vec::new();
@@ -261,7 +319,7 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
             title.clone(),
             format!("Force (N) of each muscle unit against arm elevation (degrees, thoracohumeral), one line per force-sharing method. {long_note}"),
         ),
-        Plot::Lines(LineFigure { title, note: note.clone(), methods: methods.clone(), x_range, panels, grid: (rows, cols), panel_px: (380, 300) }),
+        lines_figure(title, &note, panels, (rows, cols), (380, 300)),
     ));
 
     // Joint force, N and % body weight.
@@ -274,21 +332,19 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
             title.clone(),
             format!("Glenohumeral joint (contact) force |F| against arm elevation: N on the left axis, % body weight on the right (BW = {bw:.1} N), one line per method. {long_note}"),
         ),
-        Plot::Lines(LineFigure {
+        lines_figure(
             title,
-            note: note.clone(),
-            methods: methods.clone(),
-            x_range,
-            panels: vec![Panel {
+            &note,
+            vec![Panel {
                 title: "joint force".into(),
                 y_desc: "joint force (N)".into(),
                 lines: lines_of(result, &|p| Some(p.joint_force_n)),
                 from_zero: true,
                 secondary,
             }],
-            grid: (1, 1),
-            panel_px: (1000, 560),
-        }),
+            (1, 1),
+            (1000, 560),
+        ),
     ));
 
     // Head translation, AP and SI.
@@ -306,15 +362,7 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
             title.clone(),
             format!("Head-centre translation from the seated position, glenoid frame (mm): AP (+ anterior) and SI (+ superior), one line per method. {long_note}"),
         ),
-        Plot::Lines(LineFigure {
-            title,
-            note: note.clone(),
-            methods: methods.clone(),
-            x_range,
-            panels: vec![panel(0, "AP (+ anterior)"), panel(1, "SI (+ superior)")],
-            grid: (1, 2),
-            panel_px: (680, 500),
-        }),
+        lines_figure(title, &note, vec![panel(0, "AP (+ anterior)"), panel(1, "SI (+ superior)")], (1, 2), (680, 500)),
     ));
 
     // Glenoid pressure maps.
@@ -433,7 +481,7 @@ fn viridis(t: f64) -> RGBColor {
 
 /// A drawing failure, as text (plotters' errors are generic over the backend).
 #[derive(Debug)]
-struct FigError(String);
+pub(super) struct FigError(String);
 
 impl std::fmt::Display for FigError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -462,10 +510,22 @@ fn text(size: f64) -> TextStyle<'static> {
     TextStyle::from((FONT, size).into_font()).color(&BLACK)
 }
 
+impl LineFigure {
+    fn width(&self) -> u32 {
+        self.grid.1 as u32 * self.panel_px.0
+    }
+
+    /// The header's height: one more legend row for each wrap.
+    fn header_px(&self) -> u32 {
+        let rows = legend_layout(&self.legend, &self.legend_title, self.width(), self.text_scale).rows;
+        scaled(HEADER_PX + LEGEND_ROW_PX * rows.saturating_sub(1), self.text_scale)
+    }
+}
+
 impl Plot {
     fn size(&self) -> (u32, u32) {
         match self {
-            Plot::Lines(f) => (f.grid.1 as u32 * f.panel_px.0, f.grid.0 as u32 * f.panel_px.1 + HEADER_PX),
+            Plot::Lines(f) => (f.width(), f.grid.0 as u32 * f.panel_px.1 + f.header_px()),
             Plot::Pressure(f) => (f.cols as u32 * MAP_PX.0 + COLOUR_BAR_PX, f.rows as u32 * MAP_PX.1 + HEADER_PX),
         }
     }
@@ -476,18 +536,19 @@ impl Plot {
     {
         ensure_font()?;
         root.fill(&WHITE)?;
-        let (header, body) = root.split_vertically(HEADER_PX);
         match self {
             Plot::Lines(f) => {
-                draw_header(&header, &f.title, &f.note, &f.methods)?;
+                let (header, body) = root.split_vertically(f.header_px());
+                draw_header(&header, &f.title, &f.note, (&f.legend, &f.legend_title), f.text_scale)?;
                 let areas = body.split_evenly(f.grid);
                 for (panel, area) in f.panels.iter().zip(&areas) {
-                    draw_panel(area, panel, f.x_range)?;
+                    draw_panel(area, panel, f)?;
                 }
                 Ok(())
             }
             Plot::Pressure(f) => {
-                draw_header(&header, &f.title, &f.note, &[])?;
+                let (header, body) = root.split_vertically(HEADER_PX);
+                draw_header(&header, &f.title, &f.note, (&[], ""), 1.0)?;
                 header.draw(&PathElement::new(vec![(16, 80), (52, 80)], BLACK.stroke_width(2)))?;
                 header.draw(&Text::new("head-centre translation AP vs SI over the sweep (mm, true scale)".to_string(), (60, 70), text(17.0)))?;
                 header.draw(&Circle::new((620, 80), 5, RGBColor(220, 20, 30).filled()))?;
@@ -497,7 +558,7 @@ impl Plot {
         }
     }
 
-    fn svg(&self) -> Result<String, FigError> {
+    pub(super) fn svg(&self) -> Result<String, FigError> {
         let mut svg = String::new();
         {
             let root = SVGBackend::with_string(&mut svg, self.size()).into_drawing_area();
@@ -508,7 +569,7 @@ impl Plot {
     }
 
     /// The figure as PNG bytes (8-bit RGB).
-    fn png(&self) -> Result<Vec<u8>, FigError> {
+    pub(super) fn png(&self) -> Result<Vec<u8>, FigError> {
         let (w, h) = self.size();
         let mut rgb = vec![0u8; 3 * w as usize * h as usize];
         {
@@ -529,35 +590,90 @@ impl Plot {
     }
 }
 
-/// Title, one line of note, and the legend of the methods (a short line of each colour).
-fn draw_header<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, note: &str, methods: &[(&str, RGBColor)]) -> Drawn
+/// Where the legend goes: the top-left corner of each entry and of the legend title (after
+/// the last entry), px, left to right and wrapped to new rows within `width`.
+struct LegendLayout {
+    entries: Vec<(i32, i32)>,
+    title: (i32, i32),
+    rows: u32,
+}
+
+/// The legend's layout; entry widths are estimated from their length (12 px a character at
+/// text scale 1).
+fn legend_layout(legend: &[(String, RGBColor)], title: &str, width: u32, scale: f64) -> LegendLayout {
+    let px = |v: i32| scaled(v as u32, scale) as i32;
+    let (left, right) = (16, width as i32 - 16);
+    let (mut x, mut row) = (left, 0);
+    let mut entries = Vec::with_capacity(legend.len());
+    for (name, _) in legend {
+        let w = px(60 + 12 * name.chars().count() as i32);
+        if x > left && x + w > right {
+            (x, row) = (left, row + 1);
+        }
+        entries.push((x, px(row * LEGEND_ROW_PX as i32)));
+        x += w + px(24);
+    }
+    let title_w = px(10 + 10 * title.chars().count() as i32);
+    if x > left && x + title_w > right {
+        (x, row) = (left - px(10), row + 1);
+    }
+    LegendLayout { entries, title: (x + px(10), px(row * LEGEND_ROW_PX as i32)), rows: row as u32 + 1 }
+}
+
+/// `v` px times a text scale, rounded.
+fn scaled(v: u32, scale: f64) -> u32 {
+    (v as f64 * scale).round() as u32
+}
+
+/// Title, one line of note, and the legend (a short line of each colour, then the legend's
+/// title: what the entries are), wrapped into rows within the header's width.
+fn draw_header<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, note: &str, legend: (&[(String, RGBColor)], &str), scale: f64) -> Drawn
 where
     DB::ErrorType: 'static,
 {
-    area.draw(&Text::new(title.to_string(), (16, 10), text(26.0)))?;
-    area.draw(&Text::new(note.to_string(), (16, 44), text(17.0).color(&RGBColor(70, 70, 70))))?;
-    let mut x = 16;
-    for (name, colour) in methods {
-        area.draw(&PathElement::new(vec![(x, 80), (x + 36, 80)], colour.stroke_width(3)))?;
-        area.draw(&Circle::new((x + 18, 80), 4, colour.filled()))?;
-        area.draw(&Text::new(format!("{name}"), (x + 44, 70), text(19.0)))?;
-        x += 60 + 12 * name.chars().count() as i32 + 24;
+    let px = |v: i32| scaled(v as u32, scale) as i32;
+    area.draw(&Text::new(title.to_string(), (16, px(10)), text(26.0 * scale)))?;
+    area.draw(&Text::new(note.to_string(), (16, px(44)), text(17.0 * scale).color(&RGBColor(70, 70, 70))))?;
+    let (entries, legend_title) = legend;
+    if entries.is_empty() {
+        return Ok(());
     }
-    if !methods.is_empty() {
-        area.draw(&Text::new("force-sharing method".to_string(), (x + 10, 70), text(17.0).color(&RGBColor(90, 90, 90))))?;
+    let layout = legend_layout(entries, legend_title, area.dim_in_pixel().0, scale);
+    for ((name, colour), &(x, dy)) in entries.iter().zip(&layout.entries) {
+        area.draw(&PathElement::new(vec![(x, px(80) + dy), (x + px(36), px(80) + dy)], colour.stroke_width(3)))?;
+        area.draw(&Circle::new((x + px(18), px(80) + dy), 4, colour.filled()))?;
+        area.draw(&Text::new(name.clone(), (x + px(44), px(70) + dy), text(19.0 * scale)))?;
     }
+    let (x, dy) = layout.title;
+    area.draw(&Text::new(legend_title.to_string(), (x, px(70) + dy), text(17.0 * scale).color(&RGBColor(90, 90, 90))))?;
     Ok(())
 }
 
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, x_range: (f64, f64)) -> Drawn
+/// One panel of `figure`: its lines against the figure's x axis.
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, figure: &LineFigure) -> Drawn
 where
     DB::ErrorType: 'static,
 {
+    let (x, s) = (&figure.x, figure.text_scale);
+    let px = |v: u32| scaled(v, s);
+    let x_range = x.range;
+    // A categorical axis has a tick at each position (and only there), labelled by name.
+    let category = |v: &f64| {
+        let i = v.round();
+        let names = x.categories.as_deref().unwrap_or_default();
+        if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < names.len() { names[i as usize].clone() } else { String::new() }
+    };
+    let x_labels = x.categories.as_ref().map_or(6, Vec::len);
     let (y0, y1) = value_range(&panel.lines, panel.from_zero);
     let mut builder = ChartBuilder::on(area);
-    builder.caption(&panel.title, text(20.0)).margin(10).margin_right(if panel.secondary.is_some() { 10 } else { 22 }).x_label_area_size(48).y_label_area_size(76);
+    builder
+        .caption(&panel.title, text(20.0 * s))
+        .margin(10)
+        .margin_right(if panel.secondary.is_some() { 10 } else { 22 })
+        .x_label_area_size(px(48))
+        .y_label_area_size(px(76));
     if panel.secondary.is_some() {
-        builder.right_y_label_area_size(80);
+        builder.right_y_label_area_size(px(80));
     }
     // Always a dual chart (one type for both cases); the right axis is drawn only if asked.
     let factor = panel.secondary.as_ref().map(|s| s.0).unwrap_or(1.0);
@@ -566,23 +682,23 @@ where
         .set_secondary_coord(x_range.0..x_range.1, y0 * factor..y1 * factor);
     chart
         .configure_mesh()
-        .x_desc("arm elevation (°)")
+        .x_desc(x.desc.as_str())
         .y_desc(panel.y_desc.as_str())
-        .label_style(text(15.0))
-        .axis_desc_style(text(17.0))
+        .label_style(text(15.0 * s))
+        .axis_desc_style(text(17.0 * s))
         .light_line_style(TRANSPARENT)
         .bold_line_style(GRID)
-        .x_labels(6)
+        .x_labels(x_labels)
         .y_labels(6)
-        .x_label_formatter(&tick)
+        .x_label_formatter(if x.categories.is_some() { &category } else { &tick })
         .y_label_formatter(&tick)
         .draw()?;
     if let Some((_, desc)) = &panel.secondary {
         chart
             .configure_secondary_axes()
             .y_desc(desc.as_str())
-            .label_style(text(15.0))
-            .axis_desc_style(text(17.0))
+            .label_style(text(15.0 * s))
+            .axis_desc_style(text(17.0 * s))
             .y_labels(6)
             .y_label_formatter(&tick)
             .draw()?;
@@ -598,7 +714,8 @@ where
     }
     if !any {
         let (w, h) = area.dim_in_pixel();
-        area.draw(&Text::new("no converged pose".to_string(), (w as i32 / 2 - 70, h as i32 / 2), text(18.0).color(&RGBColor(160, 0, 0))))?;
+        let at = (w as i32 / 2 - px(70) as i32, h as i32 / 2);
+        area.draw(&Text::new(figure.no_data.clone(), at, text(18.0 * s).color(&RGBColor(160, 0, 0))))?;
     }
     Ok(())
 }

@@ -1,7 +1,12 @@
-//! `report.html` of an abduction study: one self-contained file (CSS inline, figures inlined
-//! as SVG, no scripts, no network) with the per-method summary table, the EMG-driven muscle
-//! units, the figures with their captions, the poses without a converged solution and their
-//! messages, and the resolved scenario. Written whole (temporary name, then rename).
+//! `report.html`, one self-contained file (CSS inline, figures inlined as SVG, no scripts, no
+//! network), of
+//!
+//! - an abduction study: the per-method summary table, the EMG-driven muscle units, the
+//!   figures with their captions, the poses without a converged solution and their messages,
+//!   and the resolved scenario; written whole (temporary name, then rename);
+//! - a parametric study: how many variants and how they ended, the summary table (a row per
+//!   variant and method, linking to each variant's own report), the failed variants and their
+//!   messages, the summary figures with their captions, and the study file.
 
 use std::fmt::Write as _;
 use std::io;
@@ -10,6 +15,7 @@ use std::path::Path;
 use crate::study::abduction::{AbductionResult, PoseStatus};
 
 use super::figures::Figure;
+use super::study::{StudyManifest, VariantStatus};
 use super::{method_summaries, write_atomic};
 
 const STYLE: &str = "body{font-family:'DejaVu Sans',Helvetica,Arial,sans-serif;margin:2em auto;max-width:1500px;padding:0 1em;color:#222;line-height:1.4}\
@@ -31,9 +37,7 @@ pub fn write_report(dir: &Path, scenario_name: &str, scenario_toml: &str, result
 /// The report as HTML text.
 pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionResult, figures: &[Figure]) -> String {
     let mut h = String::with_capacity(64 * 1024 + figures.iter().map(|f| f.svg.len()).sum::<usize>());
-    let title = format!("glenosim abduction study: {scenario_name}");
-    let _ = write!(h, "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n", esc(&title));
-    let _ = writeln!(h, "<h1>{}</h1>", esc(&title));
+    open_page(&mut h, &format!("glenosim abduction study: {scenario_name}"));
     let n_poses = result.poses.len() / result.methods.len().max(1);
     let bad: Vec<_> = result.poses.iter().filter(|p| p.status != PoseStatus::Converged).collect();
     let status = if bad.is_empty() {
@@ -64,20 +68,18 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
             .unwrap_or_else(|| "—".into());
         let _ = writeln!(
             h,
-            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}<td>{}</td></tr>",
             esc(&m.method),
             m.poses,
             m.converged,
             m.not_converged,
             m.infeasible,
             m.failed,
-            num(m.peak_joint_force_n, 0),
-            num(m.peak_joint_force_bw, 2),
-            num(m.peak_joint_force_elevation_deg, 1),
-            range(m.translation_ap_range_mm),
-            range(m.translation_si_range_mm),
-            num(m.peak_pressure_mpa, 2),
-            num(m.peak_pressure_elevation_deg, 1),
+            peak_cells(
+                [m.peak_joint_force_n, m.peak_joint_force_bw, m.peak_joint_force_elevation_deg],
+                [m.translation_ap_range_mm, m.translation_si_range_mm],
+                [m.peak_pressure_mpa, m.peak_pressure_elevation_deg]
+            ),
             at90
         );
     }
@@ -94,13 +96,7 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
         );
     }
 
-    h.push_str("<h2>Figures</h2>\n");
-    if figures.is_empty() {
-        h.push_str("<p>No figures.</p>\n");
-    }
-    for f in figures {
-        let _ = writeln!(h, "<figure id=\"{}\">\n{}\n<figcaption><b>{}.</b> {}</figcaption>\n</figure>", esc(&f.stem), inline_svg(&f.svg), esc(&f.title), esc(&f.caption));
-    }
+    figures_section(&mut h, figures);
 
     h.push_str("<h2>Poses without a converged solution</h2>\n");
     if bad.is_empty() {
@@ -127,6 +123,110 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
     h
 }
 
+/// The report of a parametric study as HTML text: `manifest` (the variants this run holds),
+/// `scenario_text` (the study file's text) and the summary figures to inline (may be empty).
+/// Each variant links to `variants/<id>/report.html`.
+pub fn study_report_html(manifest: &StudyManifest, scenario_text: &str, figures: &[Figure]) -> String {
+    let mut h = String::with_capacity(64 * 1024 + figures.iter().map(|f| f.svg.len()).sum::<usize>());
+    open_page(&mut h, &format!("glenosim parametric study: {}", manifest.scenario));
+    let failed: Vec<_> = manifest.variants.iter().filter(|v| v.status == VariantStatus::Failed).collect();
+    let unconverged = manifest.variants.iter().filter(|v| v.status == VariantStatus::DoneWithUnconverged).count();
+    let held = match manifest.shard {
+        Some([i, n]) => format!("{} of the study's {} variants (shard {i} of {n})", manifest.variants.len(), manifest.variants_total),
+        None => format!("{} variants (of {})", manifest.variants.len(), manifest.variants_total),
+    };
+    let status = if failed.is_empty() && unconverged == 0 {
+        "<span class=\"ok\">every variant finished with every pose converged</span>".to_string()
+    } else {
+        let bad = |n: usize, what: &str| if n == 0 { format!("{n} {what}") } else { format!("<span class=\"bad\">{n} {what}</span>") };
+        format!("{}, {}", bad(failed.len(), "failed"), bad(unconverged, "with poses without a converged solution"))
+    };
+    let keys = manifest.keys.iter().map(|k| format!("<code>{}</code>", esc(k))).collect::<Vec<_>>().join(", ");
+    let _ = writeln!(h, "<p>{held}, varying {keys}; {status}. Plan fingerprint {}.</p>", esc(&manifest.fingerprint));
+
+    h.push_str("<h2>Summary per variant and method</h2>\n<p>Over each variant's converged poses; glenoid frame for translations (SI + superior, AP + anterior). Each variant links to its own report.</p>\n<table>\n<tr><th class=\"l\">variant</th>");
+    for k in &manifest.keys {
+        let _ = write!(h, "<th class=\"l\">{}</th>", esc(k));
+    }
+    h.push_str("<th class=\"l\">method</th><th>converged / poses</th><th>peak joint force (N)</th><th>peak (BW)</th><th>at (°)</th><th>SI range (mm)</th><th>AP range (mm)</th><th>peak pressure (MPa)</th><th>at (°)</th><th>area at ≈90° (mm²)</th><th>at (°)</th></tr>\n");
+    for v in &manifest.variants {
+        let span = v.methods.len().max(1);
+        let id = if v.status == VariantStatus::Failed {
+            esc(&v.id)
+        } else {
+            format!("<a href=\"variants/{0}/report.html\">{0}</a>", esc(&v.id))
+        };
+        let _ = write!(h, "<tr><td class=\"l\" rowspan=\"{span}\">{id}</td>");
+        for (_, value) in &v.values {
+            let _ = write!(h, "<td class=\"l\" rowspan=\"{span}\">{}</td>", esc(&crate::scenario::study::value_text(value)));
+        }
+        if v.methods.is_empty() {
+            let what = if v.status == VariantStatus::Failed { "failed (below)" } else { "no method was solved" };
+            let _ = writeln!(h, "<td class=\"l bad\" colspan=\"11\">{what}</td></tr>");
+        }
+        for (i, m) in v.methods.iter().enumerate() {
+            if i > 0 {
+                h.push_str("<tr>");
+            }
+            let converged = format!("{} / {}", m.converged, m.poses);
+            let _ = writeln!(
+                h,
+                "<td class=\"l\">{}</td><td{}>{converged}</td>{}<td>{}</td><td>{}</td></tr>",
+                esc(&m.method),
+                if m.converged < m.poses { " class=\"bad\"" } else { "" },
+                peak_cells(
+                    [m.peak_joint_force_n, m.peak_joint_force_bw, m.peak_joint_force_elevation_deg],
+                    [m.translation_si_range_mm, m.translation_ap_range_mm],
+                    [m.peak_pressure_mpa, m.peak_pressure_elevation_deg]
+                ),
+                num(m.contact_area_90_mm2, 1),
+                num(m.elevation_90_deg, 1)
+            );
+        }
+    }
+    h.push_str("</table>\n");
+
+    h.push_str("<h2>Failed variants</h2>\n");
+    if failed.is_empty() {
+        h.push_str("<p>None.</p>\n");
+    } else {
+        h.push_str("<table>\n<tr><th class=\"l\">variant</th><th class=\"l\">values</th><th class=\"l\">message</th></tr>\n");
+        for v in &failed {
+            let _ = writeln!(
+                h,
+                "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"msg\">{}</td></tr>",
+                esc(&v.id),
+                esc(&v.label),
+                esc(v.message.as_deref().unwrap_or(""))
+            );
+        }
+        h.push_str("</table>\n");
+    }
+
+    figures_section(&mut h, figures);
+
+    let _ = writeln!(h, "<h2>Study file</h2>\n<p>{}, as given:</p>\n<pre>{}</pre>", esc(&manifest.scenario), esc(scenario_text));
+    h.push_str("</body>\n</html>\n");
+    h
+}
+
+/// The page's head (style inline) and its title as heading.
+fn open_page(h: &mut String, title: &str) {
+    let _ = write!(h, "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n", esc(title));
+    let _ = writeln!(h, "<h1>{}</h1>", esc(title));
+}
+
+/// The figures, inlined as SVG, each with its title and caption.
+fn figures_section(h: &mut String, figures: &[Figure]) {
+    h.push_str("<h2>Figures</h2>\n");
+    if figures.is_empty() {
+        h.push_str("<p>No figures.</p>\n");
+    }
+    for f in figures {
+        let _ = writeln!(h, "<figure id=\"{}\">\n{}\n<figcaption><b>{}.</b> {}</figcaption>\n</figure>", esc(&f.stem), inline_svg(&f.svg), esc(&f.title), esc(&f.caption));
+    }
+}
+
 /// The SVG element of a figure, without any XML declaration before it.
 fn inline_svg(svg: &str) -> &str {
     svg.find("<svg").map(|i| &svg[i..]).unwrap_or("")
@@ -134,6 +234,21 @@ fn inline_svg(svg: &str) -> &str {
 
 fn num(v: f64, decimals: usize) -> String {
     if v.is_finite() { format!("{v:.decimals$}") } else { "—".into() }
+}
+
+/// The cells of a method's peaks: joint force (N, BW, elevation °), two translation ranges
+/// (mm, in the table's order) and pressure (MPa, elevation °).
+fn peak_cells(force: [f64; 3], ranges: [[f64; 2]; 2], pressure: [f64; 2]) -> String {
+    format!(
+        "<td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>",
+        num(force[0], 0),
+        num(force[1], 2),
+        num(force[2], 1),
+        range(ranges[0]),
+        range(ranges[1]),
+        num(pressure[0], 2),
+        num(pressure[1], 1)
+    )
 }
 
 fn range(r: [f64; 2]) -> String {
@@ -162,6 +277,25 @@ mod tests {
     use crate::output::figures::render_study_figures;
     use crate::output::figures::test_data::{keep_or_remove, mesh_and_surface, python_xml_root, result, scratch_dir};
 
+    /// Checks the report is well-formed as XML (the SVGs and the markup around them), a cheap
+    /// check of the nesting; the file is written into `dir`.
+    fn check_well_formed(dir: &Path, html: &str) {
+        let xml = dir.join("report.xhtml");
+        std::fs::write(&xml, html.replace("<!DOCTYPE html>\n", "").replace("<meta charset=\"utf-8\">", "<meta charset=\"utf-8\"/>")).unwrap();
+        if let Some(root) = python_xml_root(&xml) {
+            assert_eq!(root, "html");
+        }
+    }
+
+    /// No scripts, links or network references.
+    fn check_self_contained(html: &str) {
+        assert!(!html.contains("<?xml"));
+        for url in html.match_indices("http").map(|(i, _)| &html[i..i + 30]) {
+            assert!(url.starts_with("http://www.w3.org/"), "a network reference: {url}");
+        }
+        assert!(!html.contains("<script") && !html.contains("<link") && !html.contains("src="));
+    }
+
     #[test]
     fn report_is_one_self_contained_file_with_figures_table_and_failed_poses() {
         let (_, surface) = mesh_and_surface();
@@ -171,27 +305,40 @@ mod tests {
         let name = write_report(&dir, "short <test>.toml", "[kinematics]\nelevation_deg = { from = 0.0, to = 150.0, step = 30.0 }\n", &r, &figures).unwrap();
         let html = std::fs::read_to_string(dir.join(&name)).unwrap();
         assert_eq!(html.matches("<svg").count(), 4);
-        assert!(!html.contains("<?xml"));
-        for url in html.match_indices("http").map(|(i, _)| &html[i..i + 30]) {
-            assert!(url.starts_with("http://www.w3.org/"), "a network reference: {url}");
-        }
-        assert!(!html.contains("<script") && !html.contains("<link") && !html.contains("src="));
+        check_self_contained(&html);
         assert!(html.contains("short &lt;test&gt;.toml") && html.contains("elevation_deg = { from = 0.0"));
         assert!(html.contains("synthetic Failed at 90° &lt;&amp;&gt;") && html.contains("synthetic NotConverged at 60°"));
         assert!(html.contains("<li>deltoid_anterior</li>"));
         assert!(html.contains("<td class=\"l\">stress</td><td>6</td><td>5</td><td>0</td><td>0</td><td>1</td>"), "{html}");
-        // Well-formed as XML too (the SVGs and the markup around them), a cheap check of the nesting.
-        let xml = dir.join("report.xhtml");
-        std::fs::write(&xml, html.replace("<!DOCTYPE html>\n", "").replace("<meta charset=\"utf-8\">", "<meta charset=\"utf-8\"/>")).unwrap();
-        if let Some(root) = python_xml_root(&xml) {
-            assert_eq!(root, "html");
-        }
+        check_well_formed(&dir, &html);
         keep_or_remove(&dir);
     }
-}
 
-/// `report.html` of a parametric study: scenario, summary table, figures, links to variants.
-pub fn study_report_html(manifest: &super::study::StudyManifest, scenario_text: &str, figures: &[Figure]) -> String {
-    let _ = (figures, scenario_text);
-    format!("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title></head><body></body></html>\n", esc(&manifest.scenario))
+    #[test]
+    fn study_report_has_a_row_per_variant_and_method_and_the_failed_variants_escaped() {
+        let m = crate::output::study_figures::test_data::manifest();
+        let figures: Vec<Figure> = crate::output::study_figures::render(&m).unwrap().into_iter().map(|f| f.figure).collect();
+        let study = "[study]\nvary.\"muscles.remove\" = [[], [\"supraspinatus\"]] # <&>\n";
+        let html = study_report_html(&m, study, &figures);
+        check_self_contained(&html);
+        assert_eq!(html.matches("<svg").count(), 2);
+        assert!(html.contains("<title>glenosim parametric study: study &lt;radius&gt;.toml</title>"));
+        assert!(html.contains("6 variants (of 6)") && html.contains("\"bad\">1 failed</span>") && html.contains("\"bad\">1 with poses without a converged solution"), "{html}");
+        // Five variants with two methods each, and one row for the failed one.
+        assert_eq!(html.matches("<td class=\"l\">stress</td>").count(), 5);
+        assert_eq!(html.matches("<td class=\"l\">emg</td>").count(), 5);
+        assert!(html.contains(
+            "<tr><td class=\"l\" rowspan=\"2\"><a href=\"variants/v001/report.html\">v001</a></td><td class=\"l\" rowspan=\"2\">27</td><td class=\"l\" rowspan=\"2\">[]</td>\
+             <td class=\"l\">stress</td><td>6 / 6</td><td>502</td><td>0.68</td><td>90.0</td><td>-0.740 to 0.750</td><td>-0.330 to 0.410</td><td>10.20</td><td>90.0</td><td>48.0</td><td>90.0</td></tr>"
+        ), "{html}");
+        assert!(html.contains("<td class=\"l\" rowspan=\"2\">[supraspinatus]</td>"));
+        assert!(html.contains("<td class=\"bad\">5 / 6</td>"), "v003 emg");
+        assert!(html.contains("<td class=\"l\" rowspan=\"1\">v005</td>") && !html.contains("variants/v005/"));
+        assert!(html.contains("<td class=\"msg\">mesh &lt;failed&gt; &amp; gave up</td>"));
+        assert!(html.contains("vary.&quot;muscles.remove&quot; = [[], [&quot;supraspinatus&quot;]] # &lt;&amp;&gt;"));
+        assert!(html.contains("<figure id=\"summary_remove\">"));
+        let dir = scratch_dir("study-report");
+        check_well_formed(&dir, &html);
+        keep_or_remove(&dir);
+    }
 }
