@@ -166,8 +166,12 @@ pub(super) fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f6
 }
 
 /// The y range of a panel: its data padded by 6 %, from 0 when `from_zero`.
-fn value_range(series: &[Line], from_zero: bool) -> (f64, f64) {
-    let (mut lo, hi) = finite_range(series.iter().flat_map(|l| l.segments.iter().flatten().map(|p| p.1))).unwrap_or((0.0, 1.0));
+fn value_range(series: &[Line], from_zero: bool, min_span: f64) -> (f64, f64) {
+    let (mut lo, mut hi) = finite_range(series.iter().flat_map(|l| l.segments.iter().flatten().map(|p| p.1))).unwrap_or((0.0, 1.0));
+    if hi - lo < min_span {
+        let mid = 0.5 * (lo + hi);
+        (lo, hi) = (mid - 0.5 * min_span, mid + 0.5 * min_span);
+    }
     if from_zero {
         lo = lo.min(0.0);
     }
@@ -199,6 +203,9 @@ pub(super) struct Panel {
     pub(super) y_desc: String,
     pub(super) lines: Vec<Line>,
     pub(super) from_zero: bool,
+    /// The y axis spans at least this much (data units), so that differences at round-off
+    /// level are not blown up to fill the panel; 0 for no minimum.
+    pub(super) min_span: f64,
     /// A right axis showing the left axis times a factor (e.g. N → % body weight).
     pub(super) secondary: Option<(f64, String)>,
 }
@@ -309,6 +316,7 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
             y_desc: "force (N)".into(),
             lines: lines_of(result, &|p| p.muscles.iter().find(|m| &m.name == name).map(|m| m.force_n)),
             from_zero: true,
+            min_span: 0.0,
             secondary: None,
         })
         .collect();
@@ -340,6 +348,7 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
                 y_desc: "joint force (N)".into(),
                 lines: lines_of(result, &|p| Some(p.joint_force_n)),
                 from_zero: true,
+                min_span: 0.0,
                 secondary,
             }],
             (1, 1),
@@ -353,6 +362,7 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
         y_desc: format!("{what} (mm)"),
         lines: lines_of(result, &|p| Some(p.head_translation_mm[k])),
         from_zero: false,
+        min_span: 0.0,
         secondary: None,
     };
     let title = "Head translation against arm elevation".to_string();
@@ -664,7 +674,7 @@ where
         if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < names.len() { names[i as usize].clone() } else { String::new() }
     };
     let x_labels = x.categories.as_ref().map_or(6, Vec::len);
-    let (y0, y1) = value_range(&panel.lines, panel.from_zero);
+    let (y0, y1) = value_range(&panel.lines, panel.from_zero, panel.min_span);
     let mut builder = ChartBuilder::on(area);
     builder
         .caption(&panel.title, text(20.0 * s))

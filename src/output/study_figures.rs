@@ -39,18 +39,21 @@ struct Quantity {
     title: &'static str,
     y_desc: &'static str,
     from_zero: bool,
+    /// Least span of the y axis: differences below it are not resolved by the solution
+    /// (tolerances, mesh) and would otherwise fill the panel.
+    min_span: f64,
     value: fn(&MethodRow) -> f64,
 }
 
 const QUANTITIES: [Quantity; 8] = [
-    Quantity { title: "peak joint force", y_desc: "% body weight", from_zero: true, value: |m| m.peak_joint_force_bw * 100.0 },
-    Quantity { title: "elevation of the peak joint force", y_desc: "arm elevation (°)", from_zero: false, value: |m| m.peak_joint_force_elevation_deg },
-    Quantity { title: "SI translation, maximum", y_desc: "SI (mm, + superior)", from_zero: false, value: |m| m.translation_si_range_mm[1] },
-    Quantity { title: "SI translation, minimum", y_desc: "SI (mm, + superior)", from_zero: false, value: |m| m.translation_si_range_mm[0] },
-    Quantity { title: "AP translation, maximum", y_desc: "AP (mm, + anterior)", from_zero: false, value: |m| m.translation_ap_range_mm[1] },
-    Quantity { title: "AP translation, minimum", y_desc: "AP (mm, + anterior)", from_zero: false, value: |m| m.translation_ap_range_mm[0] },
-    Quantity { title: "peak contact pressure", y_desc: "pressure (MPa)", from_zero: true, value: |m| m.peak_pressure_mpa },
-    Quantity { title: "contact area at ≈90° elevation", y_desc: "contact area (mm²)", from_zero: true, value: |m| m.contact_area_90_mm2 },
+    Quantity { title: "peak joint force", y_desc: "% body weight", from_zero: true, min_span: 1.0, value: |m| m.peak_joint_force_bw * 100.0 },
+    Quantity { title: "elevation of the peak joint force", y_desc: "arm elevation (°)", from_zero: false, min_span: 4.0, value: |m| m.peak_joint_force_elevation_deg },
+    Quantity { title: "SI translation, maximum", y_desc: "SI (mm, + superior)", from_zero: false, min_span: 0.1, value: |m| m.translation_si_range_mm[1] },
+    Quantity { title: "SI translation, minimum", y_desc: "SI (mm, + superior)", from_zero: false, min_span: 0.1, value: |m| m.translation_si_range_mm[0] },
+    Quantity { title: "AP translation, maximum", y_desc: "AP (mm, + anterior)", from_zero: false, min_span: 0.1, value: |m| m.translation_ap_range_mm[1] },
+    Quantity { title: "AP translation, minimum", y_desc: "AP (mm, + anterior)", from_zero: false, min_span: 0.1, value: |m| m.translation_ap_range_mm[0] },
+    Quantity { title: "peak contact pressure", y_desc: "pressure (MPa)", from_zero: true, min_span: 0.5, value: |m| m.peak_pressure_mpa },
+    Quantity { title: "contact area at ≈90° elevation", y_desc: "contact area (mm²)", from_zero: true, min_span: 2.0, value: |m| m.contact_area_90_mm2 },
 ];
 
 /// The smallest text of the figures (size 15 × 1.25) is about 15 px high.
@@ -74,19 +77,20 @@ fn category_text(v: &toml::Value) -> String {
 }
 
 /// The axis label of a key: its last part in words with its unit suffix as units
-/// (`implant.glenoid_radius_mm` → `glenoid radius (mm)`), or the whole key without one.
+/// (`implant.glenoid_radius_mm` → `glenoid radius (mm)`), or the last part as it is.
 fn key_desc(key: &str) -> String {
     const UNITS: [(&str, &str); 6] = [("_mm", "mm"), ("_deg", "°"), ("_n", "N"), ("_mpa", "MPa"), ("_kg", "kg"), ("_s", "s")];
     let short = short_key(key);
     match UNITS.iter().find(|(suffix, _)| short.len() > suffix.len() && short.ends_with(suffix)) {
         Some((suffix, unit)) => format!("{} ({unit})", short[..short.len() - suffix.len()].replace('_', " ")),
-        None => key.to_string(),
+        None => short.to_string(),
     }
 }
 
 /// The x axis of `key`: the values it takes in the variants (in order of first appearance),
-/// the position of each on the axis, and the axis (numeric if every value is a number).
-fn key_axis(manifest: &StudyManifest, key: &str) -> (Vec<toml::Value>, Vec<f64>, XAxis) {
+/// the position of each on the axis, the axis (numeric if every value is a number), and for
+/// a categorical axis whose labels are too long to fit, the numbering of its values.
+fn key_axis(manifest: &StudyManifest, key: &str) -> (Vec<toml::Value>, Vec<f64>, XAxis, Option<String>) {
     let mut values: Vec<toml::Value> = Vec::new();
     for v in manifest.variants.iter().filter_map(|v| value_of(v, key)) {
         if !values.contains(v) {
@@ -106,12 +110,25 @@ fn key_axis(manifest: &StudyManifest, key: &str) -> (Vec<toml::Value>, Vec<f64>,
         Some(xs) => {
             let (lo, hi) = finite_range(xs.iter().copied()).unwrap_or((0.0, 1.0));
             let pad = if hi > lo { 0.06 * (hi - lo) } else { 0.1 * hi.abs().max(1.0) };
-            (values, xs, XAxis { desc, range: (lo - pad, hi + pad), categories: None })
+            (values, xs, XAxis { desc, range: (lo - pad, hi + pad), categories: None }, None)
         }
         None => {
             let k = values.len();
-            let categories = values.iter().map(category_text).collect();
-            (values, (0..k).map(|i| i as f64).collect(), XAxis { desc, range: (-0.5, k.max(1) as f64 - 0.5), categories: Some(categories) })
+            let mut categories: Vec<String> = values.iter().map(category_text).collect();
+            // Labels wider than their share of the panel's axis (about 280 px, 9 px a
+            // character) would overlap: number the values and give the key in the header.
+            let widest = categories.iter().map(|c| c.chars().count()).max().unwrap_or(0);
+            if widest * 9 * k > 280 {
+                let key_text: Vec<String> = categories.iter().enumerate().map(|(i, c)| format!("{} = {c}", i + 1)).collect();
+                categories = (1..=k).map(|i| i.to_string()).collect();
+                return (
+                    values,
+                    (0..k).map(|i| i as f64).collect(),
+                    XAxis { desc: format!("{desc} (see above)"), range: (-0.5, k.max(1) as f64 - 0.5), categories: Some(categories) },
+                    Some(format!("{}: {}", short_key(key), key_text.join(" · "))),
+                );
+            }
+            (values, (0..k).map(|i| i as f64).collect(), XAxis { desc, range: (-0.5, k.max(1) as f64 - 0.5), categories: Some(categories) }, None)
         }
     }
 }
@@ -250,7 +267,7 @@ fn first_of(items: impl Iterator<Item = String>, n: usize) -> String {
 
 /// The figure of one key (its SVG still empty) and the plot that draws it.
 fn summary_figure(manifest: &StudyManifest, key: &str, left_out: &LeftOut) -> (Figure, Plot) {
-    let (values, positions, x) = key_axis(manifest, key);
+    let (values, positions, x, numbering) = key_axis(manifest, key);
     let series = series_of(manifest, key);
     let colour = |i: usize| COLOURS[i % COLOURS.len()];
     let panels = QUANTITIES
@@ -264,6 +281,7 @@ fn summary_figure(manifest: &StudyManifest, key: &str, left_out: &LeftOut) -> (F
                 .map(|(i, s)| Line { colour: colour(i), width: line_width(i, series.len()), segments: segments(manifest, key, (&values, &positions), s, q) })
                 .collect(),
             from_zero: q.from_zero,
+            min_span: q.min_span,
             secondary: None,
         })
         .collect();
@@ -282,7 +300,10 @@ fn summary_figure(manifest: &StudyManifest, key: &str, left_out: &LeftOut) -> (F
     let figure = Figure { stem: format!("summary_{}", short_key(key)), title: title.clone(), caption, svg: String::new() };
     let plot = Plot::Lines(LineFigure {
         title,
-        note: left_out.note(),
+        note: match &numbering {
+            Some(n) => format!("{n}. {}", left_out.note()),
+            None => left_out.note(),
+        },
         legend: series.iter().enumerate().map(|(i, s)| (s.label(), colour(i))).collect(),
         legend_title: legend_title.into(),
         x,
