@@ -375,7 +375,17 @@ pub(crate) mod test_data {
                 variants.push(VariantRecord { id, index, label, values, status, message, methods, wall_s: 1.0 });
             }
         }
-        StudyManifest { scenario: "study <radius>.toml".into(), fingerprint: "f00d".into(), keys, variants_total: 6, shard: None, variants }
+        StudyManifest {
+            scenario: "study <radius>.toml".into(),
+            fingerprint: "f00d".into(),
+            keys,
+            variants_total: 6,
+            shard: None,
+            scenario_text: "[study]\nvary.\"implant.glenoid_radius_mm\" = [27, 30.0, 33.5]\n".into(),
+            figures: true,
+            report: true,
+            variants,
+        }
     }
 }
 
@@ -389,7 +399,8 @@ mod tests {
     fn series_break_at_failed_variants_and_missing_values() {
         let m = manifest();
         let key = "implant.glenoid_radius_mm";
-        let (values, positions, x) = key_axis(&m, key);
+        let (values, positions, x, numbering) = key_axis(&m, key);
+        assert!(numbering.is_none());
         assert_eq!(positions, [27.0, 30.0, 33.5]);
         assert!(x.categories.is_none() && x.range.0 < 27.0 && x.range.1 > 33.5 && x.desc == "glenoid radius (mm)", "{:?} {}", x.range, x.desc);
         let series = series_of(&m, key);
@@ -400,7 +411,19 @@ mod tests {
         assert_eq!(xs(&series[0], &QUANTITIES[0]), [vec![27.0, 30.0]]);
         assert_eq!(xs(&series[2], &QUANTITIES[6]), [vec![27.0], vec![33.5]]);
         assert_eq!(xs(&series[2], &QUANTITIES[0]), [vec![27.0, 30.0, 33.5]]);
-        let (_, positions, x) = key_axis(&m, "muscles.remove");
+        let (_, positions, x, numbering) = key_axis(&m, "muscles.remove");
+        assert!(numbering.is_none(), "short labels fit");
+        // Labels too long to sit side by side are numbered, with the key for the header.
+        let mut long = m.clone();
+        let tear = toml::Value::Array(["supraspinatus", "infraspinatus_superior", "infraspinatus_middle"].map(|n| toml::Value::String(n.into())).to_vec());
+        for v in &mut long.variants {
+            if let Some((_, value)) = v.values.iter_mut().find(|(k, value)| k == "muscles.remove" && value.as_array().is_some_and(|a| !a.is_empty())) {
+                *value = tear.clone();
+            }
+        }
+        let (_, _, long_x, long_numbering) = key_axis(&long, "muscles.remove");
+        assert_eq!(long_x.categories.as_deref(), Some(&["1".to_string(), "2".to_string()][..]));
+        assert_eq!(long_numbering.as_deref(), Some("remove: 1 = none · 2 = supraspinatus, infraspinatus_superior, infraspinatus_middle"));
         assert_eq!(positions, [0.0, 1.0]);
         assert_eq!(x.categories.as_deref(), Some(&["none".to_string(), "supraspinatus".to_string()][..]));
         assert_eq!(series_of(&m, "muscles.remove")[1].label(), "emg · glenoid_radius_mm = 27");
