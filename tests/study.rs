@@ -165,7 +165,8 @@ fn an_interrupted_study_keeps_whole_variants_and_completes_when_run_again() {
         assert!(started.elapsed() < Duration::from_secs(120), "no variant finished in 2 minutes");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let kill = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    // SIGINT, as Ctrl-C sends it (the shell's built-in `kill`: no procps needed).
+    let kill = Command::new("sh").args(["-c", &format!("kill -INT {}", child.id())]).status().unwrap();
     assert!(kill.success());
     let status = child.wait().unwrap();
     let finished = std::fs::read_dir(out.join("variants")).unwrap().count();
