@@ -23,7 +23,7 @@ pub fn stop_flag() -> &'static AtomicBool {
                 eprintln!("\nstopped at once (second Ctrl-C); files being written may be left as temporary files");
                 std::process::exit(130);
             }
-            eprintln!("\nstopping: the running poses finish, unfinished variants are not written (Ctrl-C again to stop at once)");
+            eprintln!("\nstopping at the next Newton iteration: unfinished variants are not written (Ctrl-C again to stop at once)");
         });
     });
     &STOP

@@ -112,7 +112,7 @@ fn strip_file(text: &str, loaded: &LoadedScenario) -> String {
 pub struct StudyControl<'a> {
     /// Parallel variants (threads), at least 1.
     pub jobs: usize,
-    /// Set to stop: running variants stop at their next pose and are not written.
+    /// Set to stop: running variants stop at their next Newton iteration and are not written.
     pub cancel: &'a AtomicBool,
     /// Called after every pose solved, from any thread.
     pub on_pose: &'a (dyn Fn() + Sync),

@@ -51,10 +51,14 @@ pub struct PoseInput<'a> {
     /// the force the humerus pushes onto the glenoid, F = Σ fᵢdᵢ (active) + Σ W + Σ passiveᵢdᵢ, must point
     /// into the glenoid within this angle of its normal (`sharing::StabilityCone`, 16 facets).
     pub stability_cone_deg: Option<f64>,
+    /// Set by the caller to stop (Ctrl-C): checked before every Newton iteration.
+    pub cancel: Option<&'a std::sync::atomic::AtomicBool>,
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum PoseError {
+    #[error("stopped on request")]
+    Cancelled,
     #[error("force sharing: {0}")]
     Sharing(#[from] SharingError),
     #[error("contact: {0}")]
@@ -250,6 +254,9 @@ pub fn solve_pose(
     record.residual_history_n.push(current.residual_n.norm());
     let mut failed_line_searches = 0;
     for _ in 0..settings.max_iterations {
+        if input.cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
+            return Err(PoseError::Cancelled);
+        }
         record.iterations += 1;
         let r = current.residual_n;
         // Without enough contact the tangent is singular: the head is pushed by r, so let it

@@ -194,8 +194,8 @@ pub fn run_abduction_study(loaded: &LoadedScenario, control: SweepControl) -> Re
 }
 
 /// Runs the abduction study on an implant already prepared (shared between variants that
-/// have the same mesh and material). Stops with `StudyError::Cancelled` between poses when
-/// `control.cancel` is set.
+/// have the same mesh and material). Stops with `StudyError::Cancelled` at the next pose or
+/// Newton iteration when `control.cancel` is set.
 pub fn run_abduction_on(
     loaded: &LoadedScenario,
     setup: &AbductionSetup,
@@ -251,6 +251,7 @@ pub fn run_abduction_on(
                 hand_load_n: setup.kinematics.hand_load_n,
                 sharing: &sharing,
                 stability_cone_deg: s.sharing.stability_cone_deg,
+                cancel: control.cancel,
             };
             if warm.is_empty() {
                 start = seat_along_resultant(&input, &mut compliance, start, s.implant.glenoid_radius_mm, &contact_settings);
@@ -266,6 +267,9 @@ pub fn run_abduction_on(
                         outcome = retry;
                     }
                 }
+            }
+            if matches!(outcome, Err(PoseError::Cancelled)) {
+                return Err(StudyError::Cancelled);
             }
             let result = match outcome {
                 Ok((eval, record)) => {
