@@ -235,8 +235,7 @@ fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bo
         &loaded.resolved_toml(),
         &loaded.scenario.output,
         &result,
-        &prepared.mesh,
-        &prepared.surface,
+        &prepared,
     );
     let files = match written {
         Ok(f) => f,

@@ -927,6 +927,7 @@ pub(crate) mod test_data {
             muscles,
             external_loads: Vec::new(),
             surface_pressure_mpa: pressure,
+            glenoid_node_forces_n: Vec::new(),
         }
     }
 

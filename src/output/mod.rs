@@ -6,11 +6,9 @@
 use std::io::Write;
 use std::path::Path;
 
-use crate::contact::ArticularSurface;
-use crate::mesh::GlenoidMesh;
 use crate::scenario::OutputSpec;
 use crate::study::abduction::{AbductionResult, PoseResult, PoseStatus};
-use crate::study::ContactStudyResult;
+use crate::study::{ContactStudyResult, PreparedImplant};
 
 pub mod figures;
 pub mod paraview;
@@ -201,17 +199,18 @@ pub fn write_abduction_study(dir: &Path, scenario: &str, result: &AbductionResul
 
 /// Every result file of an abduction study into `dir`: `results.csv`, `poses.json` and
 /// `summary.json`, then as `[output]` asks the figures (`figures/`), `report.html` and the
-/// ParaView series (`paraview/`). `scenario_name` names the scenario file, `scenario_toml` is
-/// its resolved text (shown in the report). Returns what was written (directories summarised).
+/// ParaView series (`paraview/`, with each pose's displacement field from the factorised
+/// glenoid of `implant`). `scenario_name` names the scenario file, `scenario_toml` is its
+/// resolved text (shown in the report). Returns what was written (directories summarised).
 pub fn write_abduction_outputs(
     dir: &Path,
     scenario_name: &str,
     scenario_toml: &str,
     out: &OutputSpec,
     result: &AbductionResult,
-    mesh: &GlenoidMesh,
-    surface: &ArticularSurface,
+    implant: &PreparedImplant,
 ) -> std::io::Result<Vec<String>> {
+    let (mesh, surface, body) = (&implant.mesh, &implant.surface, &implant.body);
     let mut written = write_abduction_study(dir, scenario_name, result)?;
     let angles = &out.pressure_map_angles_deg;
     let drawn = if out.figures {
@@ -227,7 +226,9 @@ pub fn write_abduction_outputs(
         written.push(report::write_report(dir, scenario_name, scenario_toml, result, &drawn)?);
     }
     if out.paraview {
-        let pvd = paraview::write_paraview_series(&dir.join("paraview"), result, mesh, surface)?;
+        // u = K⁻¹ f for each pose's contact forces: one solve with the factorised glenoid.
+        let displacement = |pose: &PoseResult| body.displacements_mm(&pose.glenoid_node_forces_n);
+        let pvd = paraview::write_paraview_series(&dir.join("paraview"), result, mesh, surface, &displacement)?;
         written.push(format!("paraview/ ({})", pvd.join(", ")));
     }
     Ok(written)

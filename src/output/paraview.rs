@@ -2,14 +2,16 @@
 //! collection over arm elevation (`timestep` = elevation, degrees) of
 //!
 //! - `glenoid_<method>.pvd` → `<method>/glenoid_<k>.vtu`: the glenoid mesh with point data
-//!   `pressure_mpa` (patch-averaged contact pressure, zero off the articular surface);
+//!   `pressure_mpa` (patch-averaged contact pressure, zero off the articular surface) and
+//!   `displacement_mm` (the elastic displacement under that pose's contact forces);
 //! - `muscles_<method>.pvd` → `<method>/muscles_<k>.vtp`: the muscle paths as polylines with
 //!   cell data `force_n` and `force_fraction` (force over maximal force).
 //!
 //! Everything is in the scapula frame (mm), the frame of the muscle paths: the glenoid mesh
 //! (glenoid frame) is placed with the study's `GlenoidFrame`, so paths and implant line up.
-//! Displacements are not kept per pose by the study, so only pressure is written. Only
-//! converged poses are written; each `.pvd` lists the poses left out in a comment. Every file
+//! Displacements are not kept per pose by the study: the caller gives them per pose (in
+//! glenoid axes; one solve with the factorised glenoid each), and they are turned into
+//! scapula axes here. Only converged poses are written; each `.pvd` lists the poses left out in a comment. Every file
 //! is written whole (temporary name, then rename).
 
 use std::fmt::Write as _;
@@ -26,8 +28,15 @@ use super::vtu::{write_vtp_polylines, write_vtu, CellField, PointField};
 use super::write_atomic;
 
 /// Writes the series of every method into `dir` (normally `<out>/paraview`, created if
-/// needed). Returns the names of the `.pvd` files written (relative to `dir`).
-pub fn write_paraview_series(dir: &Path, result: &AbductionResult, mesh: &GlenoidMesh, surface: &ArticularSurface) -> io::Result<Vec<String>> {
+/// needed). `displacement_mm` gives a converged pose's displacement of every mesh node in
+/// glenoid axes (mm). Returns the names of the `.pvd` files written (relative to `dir`).
+pub fn write_paraview_series(
+    dir: &Path,
+    result: &AbductionResult,
+    mesh: &GlenoidMesh,
+    surface: &ArticularSurface,
+    displacement_mm: &dyn Fn(&PoseResult) -> Vec<[f64; 3]>,
+) -> io::Result<Vec<String>> {
     std::fs::create_dir_all(dir)?;
     let nodes_scapula: Vec<[f64; 3]> = mesh.nodes_mm.iter().map(|p| result.frame.point_to_scapula(Vector3::from(*p)).into()).collect();
     let mut written = Vec::new();
@@ -48,8 +57,20 @@ pub fn write_paraview_series(dir: &Path, result: &AbductionResult, mesh: &Glenoi
                 let p = pose.surface_pressure_mpa[i];
                 pressure[node] = if p.is_finite() { p } else { 0.0 };
             }
+            let displacement: Vec<f64> = displacement_mm(pose)
+                .into_iter()
+                .flat_map(|u| <[f64; 3]>::from(result.frame.glenoid_to_scapula * Vector3::from(u)))
+                .collect();
             let name = format!("glenoid_{k:03}.vtu");
-            write_vtu(&sub.join(&name), &nodes_scapula, &mesh.tets, &[PointField { name: "pressure_mpa", components: 1, values: &pressure }])?;
+            write_vtu(
+                &sub.join(&name),
+                &nodes_scapula,
+                &mesh.tets,
+                &[
+                    PointField { name: "pressure_mpa", components: 1, values: &pressure },
+                    PointField { name: "displacement_mm", components: 3, values: &displacement },
+                ],
+            )?;
             glenoid.push((pose.elevation_deg, format!("{method}/{name}")));
 
             let drawn: Vec<_> = pose
@@ -120,7 +141,8 @@ mod tests {
         let (mesh, surface) = mesh_and_surface();
         let r = result(&surface);
         let dir = scratch_dir("paraview");
-        let written = write_paraview_series(&dir, &r, &mesh, &surface).unwrap();
+        // A rigid shift of 1 µm along the glenoid's x axis stands in for the elastic field.
+        let written = write_paraview_series(&dir, &r, &mesh, &surface, &|_| vec![[1e-3, 0.0, 0.0]; mesh.nodes_mm.len()]).unwrap();
         assert_eq!(written, ["glenoid_stress.pvd", "muscles_stress.pvd", "glenoid_emg.pvd", "muscles_emg.pvd"]);
         let pvd = std::fs::read_to_string(dir.join("glenoid_stress.pvd")).unwrap();
         // Six poses, 90° failed: five data sets, timesteps = elevations.
@@ -139,6 +161,7 @@ mod tests {
             let path = dir.join(file);
             let text = std::fs::read_to_string(&path).unwrap();
             assert!(text.contains("Name=\"pressure_mpa\"") && text.contains(&format!("NumberOfPoints=\"{}\"", mesh.nodes_mm.len())));
+            assert!(text.contains("Name=\"displacement_mm\"") && text.contains("NumberOfComponents=\"3\""), "{}", path.display());
             if let Some(root) = python_xml_root(&path) {
                 assert_eq!(root, "VTKFile");
             }
@@ -147,6 +170,11 @@ mod tests {
         let first_point: Vec<f64> = vtu.split("Name=\"Points\"").nth(1).unwrap().lines().nth(1).unwrap().split_whitespace().map(|v| v.parse().unwrap()).collect();
         let expected = r.frame.point_to_scapula(Vector3::from(mesh.nodes_mm[0]));
         assert!((Vector3::new(first_point[0], first_point[1], first_point[2]) - expected).norm() < 1e-9);
+        // The displacement, in scapula axes: the glenoid's x axis turned by the frame.
+        let shift: Vec<f64> =
+            vtu.split("Name=\"displacement_mm\"").nth(1).unwrap().lines().nth(1).unwrap().split_whitespace().take(3).map(|v| v.parse().unwrap()).collect();
+        let expected_shift = r.frame.glenoid_to_scapula * Vector3::new(1e-3, 0.0, 0.0);
+        assert!((Vector3::new(shift[0], shift[1], shift[2]) - expected_shift).norm() < 1e-12, "{shift:?}");
         let vtp = std::fs::read_to_string(dir.join("emg/muscles_000.vtp")).unwrap();
         assert!(vtp.contains("NumberOfLines=\"3\"") && vtp.contains("Name=\"force_n\""), "{vtp}");
         keep_or_remove(&dir);

@@ -243,8 +243,7 @@ fn run_group(plan: &StudyPlan, members: &[usize], out_dir: &Path, control: Study
                             &v.loaded.resolved_toml(),
                             &v.loaded.scenario.output,
                             &result,
-                            &prepared.mesh,
-                            &prepared.surface,
+                            &prepared,
                         )
                         .map(|_| ())
                     });

@@ -273,7 +273,8 @@ pub struct OutputSpec {
     /// summary table, poses without a solution). Default true.
     pub report: bool,
     /// Abduction study: write `paraview/` (per method a `.pvd` series over elevation of the
-    /// glenoid with `pressure_mpa` and of the muscle paths with `force_n`, scapula frame).
+    /// glenoid with `pressure_mpa` and `displacement_mm` and of the muscle paths with `force_n`,
+    /// scapula frame).
     /// Default false: each pose writes the whole glenoid volume (about 4 MB a pose on the
     /// default mesh, over a gigabyte for the default study), so it is asked for explicitly.
     pub paraview: bool,

@@ -93,6 +93,10 @@ pub struct PoseResult {
     /// Contact pressure of every articular node (glenoid mesh node order), MPa, for ParaView.
     #[serde(skip)]
     pub surface_pressure_mpa: Vec<f64>,
+    /// Force of the head on the glenoid at each contact node: (mesh node, force in glenoid
+    /// axes, N). With the factorised glenoid it gives the displacement field (ParaView).
+    #[serde(skip)]
+    pub glenoid_node_forces_n: Vec<(usize, [f64; 3])>,
 }
 
 /// A finished abduction study.
@@ -332,6 +336,7 @@ pub fn run_abduction_on(
                             .collect(),
                         external_loads: eval.external_loads.iter().map(|(f, p)| LoadResult { force_n: (*f).into(), point_mm: (*p).into() }).collect(),
                         surface_pressure_mpa: prepared.surface.patch_pressure_mpa(&node_force),
+                        glenoid_node_forces_n: eval.contact.nodal_forces_on_glenoid(&prepared.surface),
                     }
                 }
                 Err(e) => {
@@ -424,5 +429,6 @@ fn failed_pose(
         muscles: Vec::new(),
         external_loads: Vec::new(),
         surface_pressure_mpa: Vec::new(),
+        glenoid_node_forces_n: Vec::new(),
     }
 }
