@@ -15,6 +15,7 @@ pub mod paraview;
 pub mod report;
 pub mod study;
 pub mod study_figures;
+pub mod study_sweeps;
 pub mod vtu;
 
 /// Writes `bytes` to `path` atomically (temporary file in the same directory, then rename);

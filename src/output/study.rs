@@ -9,7 +9,8 @@
 //!   SI and AP translation range, peak pressure and its angle, contact area at 90°;
 //! - `study.json`: the manifest ([`StudyManifest`]: fingerprint, keys, every variant's record);
 //! - `figures/summary_<key>.svg|png`: each summary quantity against each varied key
-//!   (`study_figures`), and `report.html` with the summary table and those figures.
+//!   (`study_figures`); `figures/sweeps.svg|png`: every variant over the abduction
+//!   (`study_sweeps`); and `report.html` with the summary table and those figures.
 
 use std::collections::HashMap;
 use std::io;
@@ -236,7 +237,13 @@ pub fn write_study_outputs(dir: &Path, manifest: &StudyManifest) -> io::Result<V
     written.push("study_summary.csv".to_string());
     write_manifest(dir, manifest)?;
     written.push("study.json".to_string());
-    let rendered = if figures || report { super::study_figures::render(manifest)? } else { Vec::new() };
+    let rendered = if figures || report {
+        let mut drawn = super::study_figures::render(manifest)?;
+        drawn.extend(super::study_sweeps::render(manifest, &super::study_sweeps::sweep_rows(&study)?)?);
+        drawn
+    } else {
+        Vec::new()
+    };
     if figures {
         let fig_dir = dir.join("figures");
         std::fs::create_dir_all(&fig_dir)?;

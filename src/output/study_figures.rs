@@ -33,19 +33,19 @@ pub fn render(manifest: &StudyManifest) -> io::Result<Vec<RenderedFigure>> {
         .collect()
 }
 
-/// A summary quantity: panel title, y axis label with units, whether its axis starts at 0,
-/// and its value in a method row.
-struct Quantity {
-    title: &'static str,
-    y_desc: &'static str,
-    from_zero: bool,
+/// A quantity drawn in a panel: its title, y axis label with units, whether its axis starts
+/// at 0, and its value in a row of `T` (a method summary here, a pose in `study_sweeps`).
+pub(super) struct Quantity<T> {
+    pub(super) title: &'static str,
+    pub(super) y_desc: &'static str,
+    pub(super) from_zero: bool,
     /// Least span of the y axis: differences below it are not resolved by the solution
     /// (tolerances, mesh) and would otherwise fill the panel.
-    min_span: f64,
-    value: fn(&MethodRow) -> f64,
+    pub(super) min_span: f64,
+    pub(super) value: fn(&T) -> f64,
 }
 
-const QUANTITIES: [Quantity; 8] = [
+const QUANTITIES: [Quantity<MethodRow>; 8] = [
     Quantity { title: "peak joint force", y_desc: "% body weight", from_zero: true, min_span: 1.0, value: |m| m.peak_joint_force_bw * 100.0 },
     Quantity { title: "elevation of the peak joint force", y_desc: "arm elevation (°)", from_zero: false, min_span: 4.0, value: |m| m.peak_joint_force_elevation_deg },
     Quantity { title: "SI translation, maximum", y_desc: "SI (mm, + superior)", from_zero: false, min_span: 0.1, value: |m| m.translation_si_range_mm[1] },
@@ -168,7 +168,7 @@ fn series_of<'a>(manifest: &'a StudyManifest, key: &str) -> Vec<Series<'a>> {
 
 /// The points (position of the key's value, quantity) of one series, in axis order, broken
 /// where a variant failed, is not in this run or has no value.
-fn segments(manifest: &StudyManifest, key: &str, axis: (&[toml::Value], &[f64]), series: &Series, q: &Quantity) -> Vec<Vec<(f64, f64)>> {
+fn segments(manifest: &StudyManifest, key: &str, axis: (&[toml::Value], &[f64]), series: &Series, q: &Quantity<MethodRow>) -> Vec<Vec<(f64, f64)>> {
     let (values, positions) = axis;
     let mut order: Vec<usize> = (0..values.len()).collect();
     order.sort_by(|&a, &b| positions[a].total_cmp(&positions[b]));
@@ -406,7 +406,7 @@ mod tests {
         let series = series_of(&m, key);
         let labels: Vec<String> = series.iter().map(Series::label).collect();
         assert_eq!(labels, ["stress · remove = []", "emg · remove = []", "stress · remove = [supraspinatus]", "emg · remove = [supraspinatus]"]);
-        let xs = |s: &Series, q: &Quantity| segments(&m, key, (&values, &positions), s, q).iter().map(|s| s.iter().map(|p| p.0).collect()).collect::<Vec<Vec<f64>>>();
+        let xs = |s: &Series, q: &Quantity<MethodRow>| segments(&m, key, (&values, &positions), s, q).iter().map(|s| s.iter().map(|p| p.0).collect()).collect::<Vec<Vec<f64>>>();
         // v005 (33.5, none) failed; v004 (30, supraspinatus) has no stress peak pressure.
         assert_eq!(xs(&series[0], &QUANTITIES[0]), [vec![27.0, 30.0]]);
         assert_eq!(xs(&series[2], &QUANTITIES[6]), [vec![27.0], vec![33.5]]);
