@@ -274,8 +274,7 @@ fn merge(dirs: &[PathBuf], out: &Path) -> i32 {
     match glenosim::parametric::merge(dirs, out) {
         Ok(m) => {
             use glenosim::output::study::VariantStatus;
-            let failed = m.variants.iter().filter(|v| v.status == VariantStatus::Failed).count();
-            let unconverged = m.variants.iter().filter(|v| v.status == VariantStatus::DoneWithUnconverged).count();
+            let (failed, unconverged) = (m.count(VariantStatus::Failed), m.count(VariantStatus::DoneWithUnconverged));
             println!("merged {} slices: {} variants of {} into {}", dirs.len(), m.variants.len(), m.scenario, out.display());
             if failed + unconverged > 0 {
                 eprintln!("warning: {failed} variant(s) failed, {unconverged} with unconverged poses (see study_summary.csv)");

@@ -108,9 +108,8 @@ pub fn run_parametric(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quie
         }
     };
     bar.finish_and_clear();
-    let failed = outcome.records.iter().filter(|r| r.status == VariantStatus::Failed).count();
-    let unconverged = outcome.records.iter().filter(|r| r.status == VariantStatus::DoneWithUnconverged).count();
     let manifest = plan.manifest(shard, outcome.records);
+    let (failed, unconverged) = (manifest.count(VariantStatus::Failed), manifest.count(VariantStatus::DoneWithUnconverged));
     if outcome.cancelled {
         eprintln!(
             "stopped: {} of {n_selected} variants finished and kept in {}; run the same command again to finish the rest",

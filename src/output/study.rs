@@ -113,6 +113,13 @@ pub struct StudyManifest {
     pub variants: Vec<VariantRecord>,
 }
 
+impl StudyManifest {
+    /// How many of the variants held here ended with `status`.
+    pub fn count(&self, status: VariantStatus) -> usize {
+        self.variants.iter().filter(|v| v.status == status).count()
+    }
+}
+
 /// `study.csv` from the variants' `results.csv` files under `dir/variants/`.
 pub fn study_csv(dir: &Path, manifest: &StudyManifest) -> io::Result<Vec<u8>> {
     // Columns: variant, the varied keys, then the union of the results columns in order of

@@ -32,7 +32,7 @@ use crate::output::{write_abduction_outputs, write_atomic};
 use crate::scenario::study::{fingerprint, plan, Variant};
 use crate::scenario::LoadedScenario;
 use crate::study::abduction::{run_abduction_on, setup, AbductionSetup, SweepControl};
-use crate::study::{prepare_implant, StudyError};
+use crate::study::{cap_geometry, mesh_controls, prepare_implant, StudyError};
 
 /// A study ready to run: its variants, each checked (`abduction::setup`) before any solve.
 pub struct StudyPlan {
@@ -55,7 +55,7 @@ impl StudyPlan {
         for v in &variants {
             setups.push(setup(&v.loaded).map_err(|e| StudyError::Input {
                 file: loaded.path.display().to_string(),
-                message: format!("study variant {} ({}): {}", v.id(), v.label(), strip_file(&e.to_string(), loaded)),
+                message: format!("study variant {} ({}): {}", v.id(), v.label(), loaded.without_file_prefix(&e.to_string())),
             })?);
         }
         let scenario_text = std::fs::read_to_string(&loaded.path).unwrap_or_else(|_| loaded.resolved_toml());
@@ -102,11 +102,6 @@ impl StudyPlan {
     }
 }
 
-fn strip_file(text: &str, loaded: &LoadedScenario) -> String {
-    let prefix = format!("{}: ", loaded.path.display());
-    text.strip_prefix(&prefix).map(str::to_string).unwrap_or_else(|| text.to_string())
-}
-
 /// What the caller sees and controls while a study runs.
 #[derive(Clone, Copy)]
 pub struct StudyControl<'a> {
@@ -143,20 +138,20 @@ fn finished_on_disk(out_dir: &Path, variant: &Variant) -> Option<VariantRecord> 
 }
 
 /// The inputs that decide the mesh and its factorisation (not the head, the placement or
-/// the muscles): variants with equal keys share one prepared implant.
+/// the muscles): exactly what `prepare_implant` reads (the mesh file or the generator's
+/// geometry and controls, and the material). Variants with equal keys share one implant.
 fn implant_key(loaded: &LoadedScenario) -> String {
-    let s = &loaded.scenario;
-    let im = &s.implant;
-    format!(
-        "{:?}|{}|{}|{}|{}|{:?}|{:?}",
-        loaded.mesh_path(),
-        im.glenoid_radius_mm,
-        im.thickness_mm,
-        im.rim_si_mm,
-        im.rim_ap_mm,
-        toml::to_string(&s.mesh).unwrap_or_default(),
-        toml::to_string(&s.material).unwrap_or_default()
-    )
+    let material = &loaded.scenario.material;
+    match loaded.mesh_path() {
+        Some(path) => format!("file {path:?} | {} {}", material.young_modulus_mpa, material.poisson_ratio),
+        None => format!(
+            "{:?} | {:?} | {} {}",
+            cap_geometry(loaded),
+            mesh_controls(loaded),
+            material.young_modulus_mpa,
+            material.poisson_ratio
+        ),
+    }
 }
 
 /// Runs the `selected` variants of `plan` into `out_dir/variants/`, reusing those already
@@ -285,16 +280,24 @@ fn write_failed(plan: &StudyPlan, i: usize, out_dir: &Path, message: String, wal
 /// Writes a variant into `variants/.<id>.partial/` (its files by `write`, then
 /// `scenario.toml` and `variant.json`) and renames it to `variants/<id>/`.
 fn write_variant(out_dir: &Path, v: &Variant, record: &VariantRecord, write: impl FnOnce(&Path) -> io::Result<()>) -> io::Result<()> {
-    let final_dir = variant_dir(out_dir, &v.id());
-    let partial = out_dir.join("variants").join(format!(".{}.partial", v.id()));
-    if partial.exists() {
-        std::fs::remove_dir_all(&partial)?;
-    }
-    std::fs::create_dir_all(&partial)?;
-    let result = (|| {
-        write(&partial)?;
+    fill_variant_dir(out_dir, &v.id(), |partial| {
+        write(partial)?;
         write_atomic(&partial.join("scenario.toml"), v.loaded.resolved_toml().as_bytes())?;
-        write_atomic(&partial.join("variant.json"), &serde_json::to_vec_pretty(record).map_err(io::Error::other)?)?;
+        write_atomic(&partial.join("variant.json"), &serde_json::to_vec_pretty(record).map_err(io::Error::other)?)
+    })
+}
+
+/// `variants/<id>/` whole or not at all: `fill` writes into a fresh `variants/.<id>.partial/`,
+/// which then replaces `variants/<id>/`; on any error the partial directory is removed.
+fn fill_variant_dir(out_dir: &Path, id: &str, fill: impl FnOnce(&Path) -> io::Result<()>) -> io::Result<()> {
+    let final_dir = variant_dir(out_dir, id);
+    let partial = out_dir.join("variants").join(format!(".{id}.partial"));
+    let result = (|| {
+        if partial.exists() {
+            std::fs::remove_dir_all(&partial)?;
+        }
+        std::fs::create_dir_all(&partial)?;
+        fill(&partial)?;
         if final_dir.exists() {
             std::fs::remove_dir_all(&final_dir)?;
         }
@@ -372,17 +375,7 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<StudyManifest, MergeErr
         if same_dir(&src, &dst) {
             continue;
         }
-        let partial = out_dir.join("variants").join(format!(".{}.partial", record.id));
-        let copied = (|| {
-            if partial.exists() {
-                std::fs::remove_dir_all(&partial)?;
-            }
-            copy_dir(&src, &partial)?;
-            if dst.exists() {
-                std::fs::remove_dir_all(&dst)?;
-            }
-            std::fs::rename(&partial, &dst)
-        })();
+        let copied = fill_variant_dir(out_dir, &record.id, |partial| copy_dir(&src, partial));
         copied.map_err(|e| MergeError::Write { dir: out_dir.display().to_string(), source: io::Error::new(e.kind(), format!("{}: {e}", src.display())) })?;
     }
     let manifest = StudyManifest { shard: None, variants: by_index.into_values().map(|(_, r)| r).collect(), ..first };

@@ -344,6 +344,13 @@ impl LoadedScenario {
         self.scenario.implant.mesh.as_deref().map(|m| self.resolve(m))
     }
 
+    /// An error message about this file without its leading `file: ` (for a message that
+    /// names the file once, around an inner one).
+    pub fn without_file_prefix(&self, message: &str) -> String {
+        let prefix = format!("{}: ", self.path.display());
+        message.strip_prefix(&prefix).unwrap_or(message).to_string()
+    }
+
     fn invalid(&self, key: &str, message: impl Into<String>) -> ScenarioError {
         ScenarioError::Invalid { file: self.path.clone(), key: key.into(), message: message.into() }
     }

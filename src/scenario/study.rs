@@ -166,18 +166,11 @@ pub fn plan(loaded: &LoadedScenario) -> Result<Vec<Variant>, ScenarioError> {
         let variant_loaded = LoadedScenario { path: loaded.path.clone(), scenario, raw: tree };
         let variant = Variant { index, values, loaded: variant_loaded };
         variant.loaded.validate().map_err(|e| {
-            invalid("study.vary".into(), format!("variant {} ({}): {}", variant.id(), variant.label(), strip_file(&e, loaded)))
+            invalid("study.vary".into(), format!("variant {} ({}): {}", variant.id(), variant.label(), loaded.without_file_prefix(&e.to_string())))
         })?;
         variants.push(variant);
     }
     Ok(variants)
-}
-
-/// An error's text without its leading `file: ` (the study error names the file once).
-fn strip_file(e: &ScenarioError, loaded: &LoadedScenario) -> String {
-    let text = e.to_string();
-    let prefix = format!("{}: ", loaded.path.display());
-    text.strip_prefix(&prefix).map(str::to_string).unwrap_or(text)
 }
 
 /// A fingerprint of a study plan (FNV-1a, 64 bit, over every variant's resolved scenario):
