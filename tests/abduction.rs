@@ -1,4 +1,4 @@
-//! Whole-program checks of the abduction study (issue 3, MODEL.md §4–§7): convergence and
+//! Whole-program checks of the abduction study (issue 3, docs/MODEL.md §7–§11): convergence and
 //! equilibrium of every pose, agreement of the two stress algorithms, EMG fed the stress
 //! activations, the exact tangent, quadratic convergence, and bad input found before solving.
 //! A coarser mesh (contact size 0.6 mm) and 10° steps keep them quick; the full default

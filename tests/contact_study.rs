@@ -1,4 +1,4 @@
-//! Whole-program checks of the contact study (MODEL.md §7): equilibrium, symmetry, the
+//! Whole-program checks of the contact study (docs/MODEL.md §11): equilibrium, symmetry, the
 //! response to a tilted load and the convergence of Newton. A coarser mesh than the default
 //! keeps these quick; the accuracy against Hertz and CalculiX is in `validation/`.
 
@@ -28,7 +28,7 @@ fn integrated_contact_force_balances_the_applied_load_axial_and_tilted() {
         assert!(r.converged);
         let f = r.summary.contact.force_n;
         let err = norm([f[0] - load[0], f[1] - load[1], f[2] - load[2]]) / norm(load);
-        // MODEL.md / issue target: 0.1 %. The integrated Σλn differs from the head force −∇E
+        // docs/MODEL.md §11 / issue 2 target: 0.1 %. The integrated Σλn differs from the head force −∇E
         // only by the O(u/R) rotation of the nodal normals, far below that.
         assert!(err < 1e-3, "load {load:?}: integrated {f:?}, relative error {err:e}");
     }

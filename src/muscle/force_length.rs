@@ -5,7 +5,7 @@
 //! relation, as in OpenSim): the fibre's projection on the path is L − l_ts and its thickness
 //! l_opt · sin α_opt stays constant, so l_f = √((L − l_ts)² + (l_opt sin α_opt)²) for
 //! L > l_ts (else l_f = l_opt sin α_opt), l̃ = l_f / l_opt. F_max is not multiplied by cos α
-//! (MODEL.md §3: F = k · a · f_l · PCSA).
+//! (docs/MODEL.md §6: F = k · a · f_l · PCSA).
 //!
 //! Curves (Thelen DG 2003, Adjustment of muscle mechanics model parameters to simulate dynamic
 //! contractions in older adults, J Biomech Eng 125:70–77, the curves of OpenSim's

@@ -116,7 +116,7 @@ pub enum OutsideRange {
     Linear,
 }
 
-/// Default sweep: 0° to 150° of humerothoracic elevation in 1° steps (MODEL.md §6).
+/// Default sweep: 0° to 150° of humerothoracic elevation in 1° steps (docs/MODEL.md §5).
 pub fn default_elevation_deg() -> SweepDeg {
     SweepDeg { from: 0.0, to: 150.0, step: 1.0 }
 }

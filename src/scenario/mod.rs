@@ -53,10 +53,10 @@ pub struct Scenario {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Implant {
-    /// Radius of the rigid humeral head (mm). Default 24 (MODEL.md §2).
+    /// Radius of the rigid humeral head (mm). Default 24 (docs/MODEL.md §2).
     pub head_radius_mm: f64,
     /// Radius of the concave articular surface of the glenoid (mm). Default 30: a radial
-    /// mismatch of 6 mm (MODEL.md §2).
+    /// mismatch of 6 mm (docs/MODEL.md §2).
     pub glenoid_radius_mm: f64,
     /// Polyethylene thickness along the normal (mm). Default 4.
     pub thickness_mm: f64,
@@ -92,7 +92,7 @@ impl Default for Implant {
     }
 }
 
-/// Linear-elastic polyethylene. Defaults E = 500 MPa, ν = 0.4 (MODEL.md §2).
+/// Linear-elastic polyethylene. Defaults E = 500 MPa, ν = 0.4 (docs/MODEL.md §2).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MaterialSpec {
@@ -139,7 +139,7 @@ pub struct HeadLoad {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum SharingMethod {
-    /// Minimum sum of squared muscle stresses (MODEL.md §4).
+    /// Minimum sum of squared muscle stresses (docs/MODEL.md §7).
     Stress,
     /// Tracking of measured activations (`[sharing.emg]`).
     Emg,

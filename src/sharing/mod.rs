@@ -11,7 +11,7 @@
 //!
 //! The moment equation has more unknowns than equations (n > 3); a criterion closes it.
 //!
-//! **Stress criterion** ([`share_stress`], MODEL.md §4), the reference EPFL method:
+//! **Stress criterion** ([`share_stress`], docs/MODEL.md §7), the reference EPFL method:
 //!
 //! ```text
 //!     minimise Σᵢ (fᵢ / PCSAᵢ)²   s.t.   R f = −q,   0 ≤ f ≤ f_max

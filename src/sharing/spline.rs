@@ -1,4 +1,4 @@
-//! Natural cubic spline of a tabulated activation versus elevation angle (MODEL.md §4: measured EMG at a
+//! Natural cubic spline of a tabulated activation versus elevation angle (docs/MODEL.md §7: measured EMG at a
 //! few angles, interpolated with cubic splines).
 //!
 //! With knots x₀ < x₁ < … < x_{n−1} (degrees), values yₖ and hₖ = x_{k+1} − xₖ, the second derivatives Mₖ

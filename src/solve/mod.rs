@@ -54,7 +54,7 @@ pub enum SolveError {
     Contact(#[from] ContactError),
 }
 
-/// Hertz approach δ = a²/R_eff for a sphere R₁ in a conforming cavity R₂ (MODEL.md §7),
+/// Hertz approach δ = a²/R_eff for a sphere R₁ in a conforming cavity R₂ (docs/MODEL.md §11),
 /// used only as the first guess of the head's approach.
 pub fn hertz_approach_mm(force_n: f64, head_radius_mm: f64, glenoid_radius_mm: f64, young_mpa: f64, poisson: f64) -> f64 {
     let r_eff = if glenoid_radius_mm > head_radius_mm {

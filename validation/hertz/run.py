@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Hertz check of glenosim's contact engine (MODEL.md section 7).
+"""Hertz check of glenosim's contact engine (docs/MODEL.md section 11).
 
 A rigid sphere (R1 = 24 mm) in a conforming spherical cavity (R2 = 30 or 34 mm: radial
 mismatch 6 or 10 mm) of a thick polyethylene implant (E = 500 MPa, nu = 0.4), three axial

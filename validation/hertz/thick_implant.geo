@@ -1,4 +1,4 @@
-// Thick generic glenoid for the Hertz check (MODEL.md §7): the layer between the articular
+// Thick generic glenoid for the Hertz check (docs/MODEL.md §11): the layer between the articular
 // sphere (radius R, centre (0,0,R)) and the concentric sphere R + t, cut by the cone from the
 // centre through a circular rim of half-extent `rim`. Linear tets, graded from `h_contact`
 // within `r_fine` of the glenoid centre, then growing linearly with the distance d:
