@@ -12,6 +12,10 @@
 //!   GitHub's rule (lower case, punctuation removed, spaces to hyphens, `-1`, `-2` … for
 //!   repeats), or an HTML `id`/`name` in it.
 //!
+//! A second check keeps the code's citations of the model true: every mention of `MODEL.md` in
+//! the checkout's sources, scripts and Markdown must be `docs/MODEL.md`, and every section it
+//! cites (`docs/MODEL.md §7`, `§7–§11`, `section 11`) must be a heading of that file.
+//!
 //! A small parser with the standard library is enough for the Markdown this project writes;
 //! its rules are tested below on a sample.
 
@@ -451,4 +455,83 @@ line](m.md); [a [nested] text](n.md) and [x](f(1).md).
     assert_eq!(normalise(Path::new("validation/hertz"), "../../docs/MODEL.md"), Some(PathBuf::from("docs/MODEL.md")));
     assert_eq!(normalise(Path::new(""), "../shared/design/MODEL.md"), None);
     assert_eq!(percent_decode("with%20space.md"), "with space.md");
+}
+
+/// The section numbers `§n` (and `§n.m`) that docs/MODEL.md's headings define.
+fn model_sections(model: &str) -> BTreeSet<String> {
+    without_fenced_code(model)
+        .lines()
+        .filter_map(|l| l.trim_start_matches('#').strip_prefix(' ').filter(|_| l.starts_with('#')))
+        .filter_map(|title| title.strip_prefix('§'))
+        .map(|rest| rest.chars().take_while(|c| c.is_ascii_digit() || *c == '.').collect::<String>())
+        .map(|n| n.trim_end_matches('.').to_string())
+        .filter(|n| !n.is_empty())
+        .collect()
+}
+
+/// The section numbers cited right after a mention of the model document: `… §7`, `… §7–§11`,
+/// `… section 11`; empty when it cites the document as a whole.
+fn cited_sections(after: &str) -> Vec<String> {
+    let number = |s: &str| s.chars().take_while(|c| c.is_ascii_digit() || *c == '.').collect::<String>().trim_end_matches('.').to_string();
+    let mut out = Vec::new();
+    if let Some(rest) = after.strip_prefix(" §") {
+        let first = number(rest);
+        let rest = &rest[first.len()..];
+        out.push(first);
+        if let Some(second) = rest.strip_prefix("–§").or_else(|| rest.strip_prefix("-§")) {
+            out.push(number(second));
+        }
+    } else if let Some(rest) = after.strip_prefix(" section ") {
+        out.push(number(rest));
+    }
+    out.retain(|n| !n.is_empty());
+    out
+}
+
+#[test]
+fn every_citation_of_the_model_names_docs_model_md_and_an_existing_section() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let model = std::fs::read_to_string(root.join("docs/MODEL.md")).expect("docs/MODEL.md exists");
+    let sections = model_sections(&model);
+    assert!(sections.contains("1") && sections.contains("13"), "sections read from docs/MODEL.md: {sections:?}");
+    let own = [Path::new("docs/MODEL.md"), Path::new("tests/markdown_links.rs")];
+    let mut problems = Vec::new();
+    let mut citations = 0;
+    for file in checkout_files(root) {
+        let text_like = file.extension().is_some_and(|e| ["rs", "py", "md", "geo", "toml", "sh"].iter().any(|x| e == *x));
+        if !text_like || own.contains(&file.as_path()) {
+            continue;
+        }
+        let Ok(text) = std::fs::read_to_string(root.join(&file)) else { continue };
+        for (n, line) in text.lines().enumerate() {
+            let mut from = 0;
+            while let Some(p) = line[from..].find("MODEL.md") {
+                let at = from + p;
+                from = at + "MODEL.md".len();
+                citations += 1;
+                if !line[..at].ends_with("docs/") {
+                    problems.push(format!("{}:{}: cites MODEL.md without `docs/`: {}", file.display(), n + 1, line.trim()));
+                    continue;
+                }
+                for s in cited_sections(&line[from..]) {
+                    if !sections.contains(&s) {
+                        problems.push(format!("{}:{}: docs/MODEL.md has no §{s}: {}", file.display(), n + 1, line.trim()));
+                    }
+                }
+            }
+        }
+    }
+    // The README, the code and the validation scripts cite the model in more than a dozen places.
+    assert!(citations >= 10, "only {citations} citations of the model found");
+    assert!(problems.is_empty(), "{} citations of the model to fix:\n{}", problems.len(), problems.join("\n"));
+}
+
+#[test]
+fn section_citations_are_read_in_each_written_form() {
+    assert_eq!(cited_sections(" §7–§11): checks"), vec!["7", "11"]);
+    assert_eq!(cited_sections(" §8.1."), vec!["8.1"]);
+    assert_eq!(cited_sections(" section 11)."), vec!["11"]);
+    assert!(cited_sections("](docs/MODEL.md)").is_empty());
+    let s = model_sections("# Title\n## §1 Frames\n### §8.1 The cone\n```\n## §99 fenced\n```\n");
+    assert_eq!(s.into_iter().collect::<Vec<_>>(), vec!["1".to_string(), "8.1".to_string()]);
 }
