@@ -39,7 +39,7 @@ fn check_pose_tangent(text: &str) -> usize {
     for elevation in [30.0, 90.0] {
         let pose = s.kinematics.pose(elevation).unwrap();
         let sharing = PoseSharing::Stress { algorithm: QpAlgorithm::NullSpace };
-        let input = PoseInput { units: &s.units, pose: &pose, frame: &s.frame, head_radius_mm: 24.0, arm_mass_kg: 3.75, hand_load_n: 0.0, sharing: &sharing, stability_cone_deg: cone, cancel: None };
+        let input = PoseInput { units: &s.units, pose: &pose, frame: &s.frame, head_radius_mm: 24.0, glenoid_radius_mm: 30.0, arm_mass_kg: 3.75, hand_load_n: 0.0, sharing: &sharing, stability_cone_deg: cone };
         // A head pressed 0.05 mm into the glenoid and shifted: in contact, not in equilibrium.
         let c = s.frame.point_to_scapula(Vector3::new(0.2, 0.3, 24.0 - 0.05));
         let e = evaluate_pose(&input, &mut compliance, c, &[], &settings).unwrap();
@@ -160,13 +160,13 @@ fn emg_fed_the_stress_activations_returns_the_stress_solution() {
             pose: &pose,
             frame: &s.frame,
             head_radius_mm: 24.0,
+            glenoid_radius_mm: 30.0,
             arm_mass_kg: 3.75,
             hand_load_n: 0.0,
             sharing: &emg,
             stability_cone_deg: Some(25.0),
-            cancel: None,
         };
-        let (em, rec) = solve_pose(&input, &mut compliance, Vector3::from(st.head_centre_mm), &[], &settings, &newton).unwrap();
+        let (em, rec) = solve_pose(&input, &mut compliance, Vector3::from(st.head_centre_mm), &[], &settings, &newton, Default::default()).unwrap();
         assert!(rec.converged, "{}°: {rec:?}", st.elevation_deg);
         let scale = st.muscles.iter().map(|m| m.force_n).fold(0.0f64, f64::max);
         for (m, f) in st.muscles.iter().zip(&em.forces_n) {

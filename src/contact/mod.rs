@@ -34,7 +34,7 @@ pub use compliance::{ComplianceStore, SurfaceCompliance, BLOCK_NODES};
 
 use faer::Mat;
 use faer::prelude::Solve;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use crate::mesh::GlenoidMesh;
 
@@ -216,6 +216,14 @@ impl ContactState {
 
     pub fn distance_mm(&self, k: usize) -> f64 {
         self.distances_mm[k]
+    }
+
+    /// The head's contact force and stiffness in another frame whose axes are Q times the
+    /// glenoid's (`glenoid_to_frame` = Q): F′ = Q F_head, K′ = Q K_head Qᵀ. A rigid change of
+    /// axes, so K′ = −∂F′/∂c′ for the head centre c′ in that frame.
+    pub fn force_and_stiffness_in(&self, glenoid_to_frame: &Rotation3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
+        let q = glenoid_to_frame.matrix();
+        (glenoid_to_frame * self.force_on_head_n(), q * self.stiffness_n_per_mm() * q.transpose())
     }
 }
 

@@ -43,6 +43,13 @@ pub fn external_loads(
     loads
 }
 
+/// Σ force, N: the resultant of the loads, their term of the humerus's force equation. The
+/// loads ride on the humerus and keep their direction, so it does not depend on the head
+/// centre (their moment about it does not either, see [`moment_about`]).
+pub fn resultant(loads: &[(Vector3<f64>, Vector3<f64>)]) -> Vector3<f64> {
+    loads.iter().map(|(f, _)| f).sum()
+}
+
 /// Σ (point − c) × force, N·mm: the moment of the loads about the head centre c.
 pub fn moment_about(loads: &[(Vector3<f64>, Vector3<f64>)], head_centre_mm: Vector3<f64>) -> Vector3<f64> {
     loads.iter().map(|(f, p)| (p - head_centre_mm).cross(f)).sum()

@@ -49,11 +49,12 @@ use crate::geometry::ArmPose;
 use crate::scenario::muscles::MuscleConfigError;
 
 pub mod arm_load;
+mod element;
 pub mod force_length;
 pub mod unit;
 pub mod wrap;
 
-pub use arm_load::{external_loads, moment_about};
+pub use arm_load::{external_loads, moment_about, resultant};
 pub use force_length::ForceLength;
 pub use unit::{default_units, units_from_config, Bone, MuscleUnit, WrapSurface};
 
@@ -130,23 +131,6 @@ pub struct MuscleState {
     pub d_max_force_dc: Vector3<f64>,
     /// ∂passive_force/∂c, N/mm.
     pub d_passive_force_dc: Vector3<f64>,
-}
-
-impl MuscleState {
-    /// Nodal force on the humerus node for tension `force_n`: f · d (the scapula side gets −f · d).
-    pub fn nodal_force_n(&self, force_n: f64) -> Vector3<f64> {
-        force_n * self.line_of_action
-    }
-
-    /// Geometric tangent at fixed tension: −f ∂d/∂c, N/mm (= (f/ℓ)(I − d dᵀ) when straight).
-    pub fn geometric_tangent(&self, force_n: f64) -> Matrix3<f64> {
-        -force_n * self.d_line_of_action_dc
-    }
-
-    /// Full tangent −∂(f d)/∂c given ∂f/∂c (from the force sharing), N/mm.
-    pub fn tangent(&self, force_n: f64, d_force_dc: Vector3<f64>) -> Matrix3<f64> {
-        self.geometric_tangent(force_n) - self.line_of_action * d_force_dc.transpose()
-    }
 }
 
 /// Geometry of the joint-crossing segment, c-relative vectors.

@@ -2,51 +2,27 @@
 //!
 //! The glenoid's displacements are condensed onto the articular surface (see `contact`),
 //! so the unknowns left are the head centre c (3) and, inside each evaluation, the contact
-//! forces. For a force F applied at the head centre the residual and its tangent are
+//! forces. Every equilibrium problem is solved by one driver ([`newton`]); this module
+//! gives it two problems:
 //!
-//! ```text
-//! r(c) = F + F_head(c) = F − ∇E(c),      ∂r/∂c = −K_head(c),      Δc = K_head⁻¹ r
-//! ```
+//! - a force F applied at the head centre (a contact study, [`solve_head_equilibrium`]):
 //!
-//! with a backtracking line search on |r| (the tangent jumps when the contact active set
-//! changes). Convergence is declared on both the force residual and the increment.
+//!   ```text
+//!   r(c) = F + F_head(c) = F − ∇E(c),      ∂r/∂c = −K_head(c)
+//!   ```
+//!
+//! - a pose of the arm, coupling muscles, force sharing and contact ([`pose`]).
 
 use nalgebra::Vector3;
 
 use crate::contact::{solve_contact, ContactError, ContactSettings, ContactState, SurfaceCompliance};
 
+pub mod newton;
 pub mod pose;
+pub mod sharing_data;
 
-/// Convergence controls of the head Newton iteration.
-#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
-pub struct NewtonSettings {
-    pub max_iterations: usize,
-    /// |r| ≤ force_tolerance · |F| (relative force residual).
-    pub force_tolerance: f64,
-    /// |Δc| ≤ increment_tolerance_mm.
-    pub increment_tolerance_mm: f64,
-}
-
-impl Default for NewtonSettings {
-    fn default() -> Self {
-        Self { max_iterations: 50, force_tolerance: 1e-9, increment_tolerance_mm: 1e-9 }
-    }
-}
-
-/// What the iteration did, for the solver record and for diagnostics of failed poses.
-#[derive(Debug, Clone, Default, serde::Serialize)]
-pub struct NewtonRecord {
-    pub converged: bool,
-    pub iterations: usize,
-    /// |r| after each iteration (N); the first entry is the initial guess.
-    pub residual_history_n: Vec<f64>,
-    /// |Δc| of each iteration (mm).
-    pub increment_history_mm: Vec<f64>,
-    /// Number of halvings taken by the line search over all iterations.
-    pub line_search_cuts: usize,
-    /// Number of iterations whose active set differed from the previous one.
-    pub active_set_changes: usize,
-}
+pub use newton::{NewtonControl, NewtonRecord, NewtonSettings};
+use newton::{Evaluation, NewtonError, NewtonProblem};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SolveError {
@@ -67,6 +43,50 @@ pub fn hertz_approach_mm(force_n: f64, head_radius_mm: f64, glenoid_radius_mm: f
     a * a / r_eff
 }
 
+/// Length of the step along the load taken while the head has too little contact for a
+/// tangent, mm: a tenth of the order of a typical approach (~0.1–0.5 mm), so the head enters
+/// the glenoid without jumping through it.
+const HEAD_FALLBACK_STEP_MM: f64 = 0.05;
+
+/// The head under a force applied at its centre: r(c) = F − ∇E(c) (glenoid frame).
+struct HeadProblem<'a, 'c> {
+    compliance: &'a mut SurfaceCompliance<'c>,
+    head_radius_mm: f64,
+    applied_force_n: Vector3<f64>,
+    warm_active: &'a [usize],
+    contact_settings: &'a ContactSettings,
+}
+
+impl NewtonProblem<3> for HeadProblem<'_, '_> {
+    type Data = ContactState;
+    type Error = ContactError;
+
+    fn evaluate(&mut self, c: &Vector3<f64>, previous: Option<&ContactState>) -> Result<Evaluation<3, ContactState>, ContactError> {
+        let warm = previous.map_or(self.warm_active, |s| &s.active);
+        let state = solve_contact(self.compliance, *c, self.head_radius_mm, warm, self.contact_settings)?;
+        Ok(Evaluation {
+            residual: self.applied_force_n + state.force_on_head_n(),
+            // Fewer than three contact nodes cannot hold the head in three directions.
+            tangent: (state.active.len() >= 3).then(|| -state.stiffness_n_per_mm()),
+            residual_scale_n: self.applied_force_n.norm().max(1e-12),
+            data: state,
+        })
+    }
+
+    /// Along the load, into the glenoid.
+    fn fallback_step(&self, _: &Evaluation<3, ContactState>) -> Vector3<f64> {
+        self.applied_force_n.normalize() * HEAD_FALLBACK_STEP_MM
+    }
+
+    fn active_set_names(&self) -> &'static [&'static str] {
+        &["active_set_changes"]
+    }
+
+    fn changed_active_sets(&self, before: &ContactState, after: &ContactState) -> Vec<&'static str> {
+        if before.active != after.active { vec!["active_set_changes"] } else { Vec::new() }
+    }
+}
+
 /// Finds the head centre where the contact force balances `applied_force_n` (applied at
 /// the head centre), starting from `initial_centre_mm` and the active set `warm_active`.
 /// Returns the final contact state and the iteration record; a run that does not converge
@@ -80,47 +100,10 @@ pub fn solve_head_equilibrium(
     contact_settings: &ContactSettings,
     settings: &NewtonSettings,
 ) -> Result<(ContactState, NewtonRecord), SolveError> {
-    let force_scale = applied_force_n.norm().max(1e-12);
-    let mut record = NewtonRecord::default();
-    let mut centre = initial_centre_mm;
-    let mut state = solve_contact(compliance, centre, head_radius_mm, warm_active, contact_settings)?;
-    let residual = |s: &ContactState| applied_force_n + s.force_on_head_n();
-    let mut r = residual(&state);
-    record.residual_history_n.push(r.norm());
-    for _ in 0..settings.max_iterations {
-        record.iterations += 1;
-        let k = state.stiffness_n_per_mm();
-        // Without contact (or with too few nodes) the tangent is singular: step along the load.
-        let step = match k.try_inverse() {
-            Some(k_inv) if state.active.len() >= 3 => k_inv * r,
-            _ => applied_force_n.normalize() * 0.05,
-        };
-        // Backtracking line search on the residual norm.
-        let mut alpha = 1.0;
-        let (mut new_state, mut new_r);
-        loop {
-            let trial = centre + step * alpha;
-            new_state = solve_contact(compliance, trial, head_radius_mm, &state.active, contact_settings)?;
-            new_r = residual(&new_state);
-            if new_r.norm() < (1.0 - 1e-4 * alpha) * r.norm() || alpha < 1e-3 {
-                break;
-            }
-            alpha *= 0.5;
-            record.line_search_cuts += 1;
-        }
-        if new_state.active != state.active {
-            record.active_set_changes += 1;
-        }
-        let increment = (step * alpha).norm();
-        centre += step * alpha;
-        state = new_state;
-        r = new_r;
-        record.residual_history_n.push(r.norm());
-        record.increment_history_mm.push(increment);
-        if r.norm() <= settings.force_tolerance * force_scale && increment <= settings.increment_tolerance_mm {
-            record.converged = true;
-            break;
-        }
+    let mut problem = HeadProblem { compliance, head_radius_mm, applied_force_n, warm_active, contact_settings };
+    match newton::solve(&mut problem, initial_centre_mm, settings, NewtonControl::default()) {
+        Ok(s) => Ok((s.evaluation.data, s.record)),
+        Err(NewtonError::Problem(e)) => Err(e.into()),
+        Err(NewtonError::Cancelled) => unreachable!("no stop flag is given"),
     }
-    Ok((state, record))
 }

@@ -1,23 +1,25 @@
 //! One pose of the abduction study: muscles, force sharing and contact coupled in one
 //! Newton–Raphson solve on the head-centre position c (scapula frame).
 //!
-//! At every iteration, from the current c: muscle paths and moment arms rᵢ(c), lines of
-//! action dᵢ(c) and force limits (`muscle`); the muscle forces f(c) from the sharing method,
-//! which imposes the moment equation R f + q = 0 (`sharing`); the contact force on the head
-//! F_c(c) and its stiffness (`contact`, glenoid frame, rotated here). The force equation of
-//! the humerus is the residual, and its tangent is exact:
+//! The force equation of the humerus is the residual; every part contributes its force on
+//! the humerus and that force's derivative with respect to c, and the assembler
+//! ([`evaluate_pose`]) sums them:
 //!
 //! ```text
-//! r(c)  = Σᵢ fᵢ dᵢ + Σ W + F_c                                   (N)
-//! ∂r/∂c = Σᵢ [ dᵢ (∂fᵢ/∂c)ᵀ + fᵢ ∂dᵢ/∂c ] − Qᵀ K_head Q           (N/mm)
+//! r(c)  = F_c + Σ W + Σᵢ fᵢ dᵢ                                   (N)
+//! ∂r/∂c = −Qᵀ K_head Q + 0 + Σᵢ [ dᵢ (∂fᵢ/∂c)ᵀ + fᵢ ∂dᵢ/∂c ]      (N/mm)
 //! ```
 //!
-//! ∂f/∂c comes from the sharing QP's KKT conditions with its active set held (three
-//! directional sensitivities along ∂R/∂c_k, ∂f_max/∂c_k); the external loads ride on the
-//! humerus, so their moment about c does not depend on c. Each muscle is thus a two-node
-//! element whose humerus node carries fᵢdᵢ and whose tangent −∂(fᵢdᵢ)/∂c has the geometric
-//! part −fᵢ∂dᵢ/∂c = (fᵢ/ℓ)(I − dᵢdᵢᵀ) on a straight segment, and the part from ∂fᵢ/∂c.
-//! Q maps scapula to glenoid axes.
+//! - contact (`contact::ContactState::force_and_stiffness_in`): the glenoid's force on the
+//!   head F_c and its stiffness, rotated from glenoid axes (Q maps scapula to glenoid axes);
+//! - external loads (`muscle::arm_load::resultant`): they ride on the humerus, so their force
+//!   does not change with c;
+//! - each muscle, a two-node element (`muscle::MuscleState::element_force`,
+//!   `element_tangent`), with its tension fᵢ = sharing + passive and ∂fᵢ/∂c from the sharing
+//!   QP's KKT conditions with the active set held ([`sharing_data`](super::sharing_data)).
+//!   The sharing imposes the moment equation R f + q = 0, so only the force equation is left.
+//!
+//! [`solve_pose`] hands this problem to the Newton driver ([`super::newton`]).
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -25,18 +27,14 @@ use crate::contact::{solve_contact, ContactError, ContactSettings, ContactState,
 use crate::geometry::frames::GlenoidFrame;
 use crate::geometry::ArmPose;
 use crate::muscle::{arm_load, evaluate_all, MuscleState, MuscleUnit};
-use crate::sharing::{
-    emg_sensitivity, share_emg, share_stress, stress_sensitivity, EmgProblem, QpAlgorithm, SharingError, SharingProblem,
-    SharingSolution, StabilityCone, UntrackedTreatment, DEFAULT_CONE_FACETS,
-};
-use crate::solve::NewtonSettings;
+use crate::sharing::{SharingError, SharingSolution};
+use crate::solve::newton::{self, Evaluation, NewtonControl, NewtonError, NewtonProblem, NewtonRecord, NewtonSettings};
+use crate::solve::sharing_data::{share, SharingData};
 
-/// The sharing method of a pose, with its data at this pose.
-#[derive(Debug, Clone)]
-pub enum PoseSharing {
-    Stress { algorithm: QpAlgorithm },
-    Emg { algorithm: QpAlgorithm, targets: Vec<Option<f64>>, untracked: UntrackedTreatment },
-}
+pub use crate::solve::sharing_data::PoseSharing;
+
+/// The record of a pose's solve: the driver's record, with the pose's active-set counters.
+pub type PoseRecord = NewtonRecord;
 
 /// Everything fixed at one pose.
 pub struct PoseInput<'a> {
@@ -44,6 +42,8 @@ pub struct PoseInput<'a> {
     pub pose: &'a ArmPose,
     pub frame: &'a GlenoidFrame,
     pub head_radius_mm: f64,
+    /// Radius of the glenoid's articular sphere, mm (for the seating predictor).
+    pub glenoid_radius_mm: f64,
     pub arm_mass_kg: f64,
     pub hand_load_n: f64,
     pub sharing: &'a PoseSharing,
@@ -51,8 +51,6 @@ pub struct PoseInput<'a> {
     /// the force the humerus pushes onto the glenoid, F = Σ fᵢdᵢ (active) + Σ W + Σ passiveᵢdᵢ, must point
     /// into the glenoid within this angle of its normal (`sharing::StabilityCone`, 16 facets).
     pub stability_cone_deg: Option<f64>,
-    /// Set by the caller to stop (Ctrl-C): checked before every Newton iteration.
-    pub cancel: Option<&'a std::sync::atomic::AtomicBool>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -85,7 +83,21 @@ pub struct PoseEvaluation {
     pub jacobian_n_per_mm: Matrix3<f64>,
 }
 
-/// Evaluates the humerus at head centre `c` (scapula frame): sharing, contact, residual, tangent.
+/// One part's term of the humerus's force equation: its force on the humerus and the
+/// derivative of that force with respect to the head centre.
+#[derive(Debug, Clone, Copy)]
+pub struct Contribution {
+    pub force_n: Vector3<f64>,
+    pub tangent_n_per_mm: Matrix3<f64>,
+}
+
+/// r = Σ forces, ∂r/∂c = Σ tangents, summed in the order given.
+pub fn assemble(parts: &[Contribution]) -> (Vector3<f64>, Matrix3<f64>) {
+    parts.iter().fold((Vector3::zeros(), Matrix3::zeros()), |(r, j), p| (r + p.force_n, j + p.tangent_n_per_mm))
+}
+
+/// Evaluates the humerus at head centre `c` (scapula frame): the parts (muscles with their
+/// sharing, loads, contact from `warm_active`), then their sum.
 pub fn evaluate_pose(
     input: &PoseInput,
     compliance: &mut SurfaceCompliance,
@@ -96,103 +108,24 @@ pub fn evaluate_pose(
     let c = head_centre_mm;
     let muscles = evaluate_all(input.units, input.pose, c, input.head_radius_mm);
     let external_loads = arm_load::external_loads(input.pose, c, input.arm_mass_kg, input.hand_load_n);
-    let n = muscles.len();
-    let moment_arms: Vec<[f64; 3]> = muscles.iter().map(|m| m.moment_arm_mm.into()).collect();
-    let pcsa_mm2: Vec<f64> = input.units.iter().map(|u| 100.0 * u.pcsa_cm2).collect();
-    let max_force: Vec<f64> = muscles.iter().map(|m| m.max_force_n).collect();
-    // Passive tension is known at c: its moment joins the external one.
-    let passive_moment: Vector3<f64> = muscles.iter().map(|m| m.moment_arm_mm * m.passive_force_n).sum();
-    let q = arm_load::moment_about(&external_loads, c) + passive_moment;
-    let external_moment_nmm: [f64; 3] = q.into();
+    let data = SharingData::new(input.units, &muscles, &external_loads, c);
+    let cone = input.stability_cone_deg.map(|deg| data.stability_cone(input.frame.normal().normalize(), deg));
+    let (sharing, d_active) = share(input.sharing, &data, cone)?;
+    let forces_n: Vec<f64> = (0..muscles.len()).map(|i| sharing.forces_n[i] + muscles[i].passive_force_n).collect();
 
-    // Directional data of the sensitivities: ∂/∂c_k of moment arms, q (passive part) and limits.
-    let d_moment_arms = |k: usize| -> Vec<[f64; 3]> { muscles.iter().map(|m| m.d_moment_arm_dc.column(k).into_owned().into()).collect() };
-    let d_q = |k: usize| -> [f64; 3] {
-        muscles
-            .iter()
-            .map(|m| m.d_moment_arm_dc.column(k) * m.passive_force_n + m.moment_arm_mm * m.d_passive_force_dc[k])
-            .sum::<Vector3<f64>>()
-            .into()
-    };
-    let d_max_force = |k: usize| -> Vec<f64> { muscles.iter().map(|m| m.d_max_force_dc[k]).collect() };
-
-    // Stability cone: axis n (glenoid normal, towards the head), lines of action dᵢ(c), and the force
-    // not shared, F_other = Σ W + Σ passiveᵢ dᵢ. The loads ride on the humerus (constant in c), so
-    // ∂F_other/∂c_k = Σ (∂passiveᵢ/∂c_k dᵢ + passiveᵢ ∂dᵢ/∂c_k).
-    let lines_of_action: Vec<[f64; 3]> = muscles.iter().map(|m| m.line_of_action.into()).collect();
-    let other_force: Vector3<f64> = external_loads.iter().map(|(f, _)| f).sum::<Vector3<f64>>()
-        + muscles.iter().map(|m| m.line_of_action * m.passive_force_n).sum::<Vector3<f64>>();
-    let cone = input.stability_cone_deg.map(|deg| StabilityCone {
-        axis: input.frame.normal().normalize().into(),
-        half_angle_deg: deg,
-        facets: DEFAULT_CONE_FACETS,
-        lines_of_action: &lines_of_action,
-        other_force_n: other_force.into(),
-    });
-    let d_lines = |k: usize| -> Vec<[f64; 3]> {
-        if cone.is_none() {
-            return Vec::new();
-        }
-        muscles.iter().map(|m| m.d_line_of_action_dc.column(k).into_owned().into()).collect()
-    };
-    let d_other = |k: usize| -> [f64; 3] {
-        muscles
-            .iter()
-            .map(|m| m.line_of_action * m.d_passive_force_dc[k] + m.d_line_of_action_dc.column(k) * m.passive_force_n)
-            .sum::<Vector3<f64>>()
-            .into()
-    };
-
-    let (sharing, d_active): (SharingSolution, [Vec<f64>; 3]) = match input.sharing {
-        PoseSharing::Stress { algorithm } => {
-            let p = SharingProblem {
-                moment_arms_mm: &moment_arms,
-                external_moment_nmm,
-                pcsa_mm2: &pcsa_mm2,
-                max_force_n: &max_force,
-                stability: cone,
-            };
-            let sol = share_stress(&p, *algorithm)?;
-            let mut d = [Vec::new(), Vec::new(), Vec::new()];
-            for (k, dk) in d.iter_mut().enumerate() {
-                *dk = stress_sensitivity(&p, &sol, &d_moment_arms(k), d_q(k), &d_max_force(k), &d_lines(k), d_other(k))?;
-            }
-            (sol, d)
-        }
-        PoseSharing::Emg { algorithm, targets, untracked } => {
-            let p = EmgProblem {
-                moment_arms_mm: &moment_arms,
-                external_moment_nmm,
-                pcsa_mm2: &pcsa_mm2,
-                force_at_full_activation_n: &max_force,
-                target_activation: targets,
-                untracked: *untracked,
-                stability: cone,
-            };
-            let sol = share_emg(&p, *algorithm)?;
-            let mut d = [Vec::new(), Vec::new(), Vec::new()];
-            for (k, dk) in d.iter_mut().enumerate() {
-                *dk = emg_sensitivity(&p, &sol, &d_moment_arms(k), d_q(k), &d_max_force(k), &d_lines(k), d_other(k))?;
-            }
-            (sol, d)
-        }
-    };
-    let forces_n: Vec<f64> = (0..n).map(|i| sharing.forces_n[i] + muscles[i].passive_force_n).collect();
-
-    // Contact, in the glenoid frame.
-    let q_rot = input.frame.glenoid_to_scapula;
     let c_glenoid = input.frame.point_to_glenoid(c);
     let contact = solve_contact(compliance, c_glenoid, input.head_radius_mm, warm_active, contact_settings)?;
-    let contact_force_on_head_n = q_rot * contact.force_on_head_n();
-    let k_head_scapula = q_rot.matrix() * contact.stiffness_n_per_mm() * q_rot.matrix().transpose();
+    let (contact_force_on_head_n, k_head) = contact.force_and_stiffness_in(&input.frame.glenoid_to_scapula);
 
-    let mut residual = contact_force_on_head_n + external_loads.iter().map(|(f, _)| f).sum::<Vector3<f64>>();
-    let mut jacobian = -k_head_scapula;
-    for (i, m) in muscles.iter().enumerate() {
-        residual += m.line_of_action * forces_n[i];
+    let mut parts = vec![
+        Contribution { force_n: contact_force_on_head_n, tangent_n_per_mm: -k_head },
+        Contribution { force_n: arm_load::resultant(&external_loads), tangent_n_per_mm: Matrix3::zeros() },
+    ];
+    parts.extend(muscles.iter().enumerate().map(|(i, m)| {
         let df_dc = Vector3::new(d_active[0][i], d_active[1][i], d_active[2][i]) + m.d_passive_force_dc;
-        jacobian += m.line_of_action * df_dc.transpose() + m.d_line_of_action_dc * forces_n[i];
-    }
+        Contribution { force_n: m.element_force(forces_n[i]), tangent_n_per_mm: m.element_tangent(forces_n[i], df_dc) }
+    }));
+    let (residual_n, jacobian_n_per_mm) = assemble(&parts);
     Ok(PoseEvaluation {
         head_centre_mm: c,
         muscles,
@@ -201,46 +134,104 @@ pub fn evaluate_pose(
         contact,
         contact_force_on_head_n,
         external_loads,
-        residual_n: residual,
-        jacobian_n_per_mm: jacobian,
+        residual_n,
+        jacobian_n_per_mm,
     })
-}
-
-/// Record of one pose's Newton iteration.
-#[derive(Debug, Clone, Default, serde::Serialize)]
-pub struct PoseRecord {
-    pub converged: bool,
-    pub iterations: usize,
-    pub residual_history_n: Vec<f64>,
-    pub increment_history_mm: Vec<f64>,
-    pub line_search_cuts: usize,
-    /// Iterations in which the muscles at their bounds or the contact nodes changed: where
-    /// the tangent jumps.
-    pub sharing_active_set_changes: usize,
-    pub contact_active_set_changes: usize,
-    /// Why the iteration stopped without converging, if it did.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub stop_reason: Option<String>,
 }
 
 impl PoseEvaluation {
     /// Σ fᵢdᵢ + Σ W: what the glenoid must balance, scapula frame, N.
     pub fn muscle_and_load_resultant_n(&self) -> Vector3<f64> {
-        self.muscles.iter().zip(&self.forces_n).map(|(m, f)| m.line_of_action * *f).sum::<Vector3<f64>>()
-            + self.external_loads.iter().map(|(f, _)| f).sum::<Vector3<f64>>()
+        self.muscles.iter().zip(&self.forces_n).map(|(m, f)| m.element_force(*f)).sum::<Vector3<f64>>()
+            + arm_load::resultant(&self.external_loads)
+    }
+
+    /// Absolute force scale of the tolerance: the largest force acting on the humerus, never
+    /// below 1 N.
+    fn force_scale_n(&self) -> f64 {
+        let muscle_max = self.forces_n.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+        let load: f64 = self.external_loads.iter().map(|(f, _)| f.norm()).sum();
+        muscle_max.max(load).max(self.contact_force_on_head_n.norm()).max(1.0)
     }
 }
 
-/// Absolute force tolerance of a pose: the relative tolerance times the largest force
-/// acting on the humerus, never below 1e-9 N.
-fn force_scale(e: &PoseEvaluation) -> f64 {
-    let muscle_max = e.forces_n.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
-    let load: f64 = e.external_loads.iter().map(|(f, _)| f.norm()).sum();
-    muscle_max.max(load).max(e.contact_force_on_head_n.norm()).max(1.0)
+/// Active sets of a pose whose changes the record counts.
+const SHARING_CHANGES: &str = "sharing_active_set_changes";
+const CONTACT_CHANGES: &str = "contact_active_set_changes";
+pub const POSE_ACTIVE_SETS: &[&str] = &[SHARING_CHANGES, CONTACT_CHANGES];
+
+/// Length of the step along the residual taken while the head has too little contact for a
+/// tangent, mm: small against the approach (~0.1 mm) so the head enters the glenoid gently.
+const POSE_FALLBACK_STEP_MM: f64 = 0.02;
+
+/// Approach of the seated head in the predictor, mm: a light contact, a few contact nodes.
+const SEATING_APPROACH_MM: f64 = 0.02;
+
+/// The pose as a problem for the Newton driver.
+struct PoseProblem<'a, 'c> {
+    input: &'a PoseInput<'a>,
+    compliance: &'a mut SurfaceCompliance<'c>,
+    /// Contact active set the first evaluation of a run starts from.
+    warm_active: Vec<usize>,
+    contact_settings: &'a ContactSettings,
 }
 
-/// Solves the humerus's equilibrium at one pose from the head centre `start_mm`.
-/// Returns the last evaluation and the record; `record.converged` says whether it is a solution.
+impl NewtonProblem<3> for PoseProblem<'_, '_> {
+    type Data = PoseEvaluation;
+    type Error = PoseError;
+
+    fn evaluate(&mut self, c: &Vector3<f64>, previous: Option<&PoseEvaluation>) -> Result<Evaluation<3, PoseEvaluation>, PoseError> {
+        let warm = previous.map_or(&self.warm_active, |e| &e.contact.active);
+        let e = evaluate_pose(self.input, self.compliance, *c, warm, self.contact_settings)?;
+        Ok(Evaluation {
+            residual: e.residual_n,
+            // Fewer than three contact nodes cannot hold the head in three directions.
+            tangent: (e.contact.active.len() >= 3).then_some(e.jacobian_n_per_mm),
+            residual_scale_n: e.force_scale_n(),
+            data: e,
+        })
+    }
+
+    /// The head is pushed by r: let it move along r into the glenoid.
+    fn fallback_step(&self, at: &Evaluation<3, PoseEvaluation>) -> Vector3<f64> {
+        at.residual.normalize() * POSE_FALLBACK_STEP_MM
+    }
+
+    fn active_set_names(&self) -> &'static [&'static str] {
+        POSE_ACTIVE_SETS
+    }
+
+    fn changed_active_sets(&self, before: &PoseEvaluation, after: &PoseEvaluation) -> Vec<&'static str> {
+        let mut changed = Vec::new();
+        if after.sharing.active_lower != before.sharing.active_lower
+            || after.sharing.active_upper != before.sharing.active_upper
+            || after.sharing.active_facets != before.sharing.active_facets
+        {
+            changed.push(SHARING_CHANGES);
+        }
+        if after.contact.active != before.contact.active {
+            changed.push(CONTACT_CHANGES);
+        }
+        changed
+    }
+
+    /// Newton can stall where the sharing's active set (bounds, cone facets) flips between
+    /// iterates: restart from the head seated along the resultant, with a cold contact set.
+    fn restart(&mut self, last: &PoseEvaluation) -> Result<Option<Vector3<f64>>, PoseError> {
+        self.warm_active.clear();
+        Ok(Some(seat_along_resultant(self.input, self.compliance, last.head_centre_mm, self.contact_settings)))
+    }
+}
+
+/// An empty record of a pose that was not solved, with the pose's counters at zero.
+pub fn unsolved_record() -> NewtonRecord {
+    NewtonRecord::with_active_sets(POSE_ACTIVE_SETS)
+}
+
+/// Solves the humerus's equilibrium at one pose from the head centre `start_mm` and the
+/// contact set `warm_active`. Returns the last evaluation and the record;
+/// `record.converged` says whether it is a solution. `control` carries the stop flag and
+/// whether to retry once from the seating predictor.
 pub fn solve_pose(
     input: &PoseInput,
     compliance: &mut SurfaceCompliance,
@@ -248,73 +239,39 @@ pub fn solve_pose(
     warm_active: &[usize],
     contact_settings: &ContactSettings,
     settings: &NewtonSettings,
-) -> Result<(PoseEvaluation, PoseRecord), PoseError> {
-    let mut record = PoseRecord::default();
-    let mut current = evaluate_pose(input, compliance, start_mm, warm_active, contact_settings)?;
-    record.residual_history_n.push(current.residual_n.norm());
-    let mut failed_line_searches = 0;
-    for _ in 0..settings.max_iterations {
-        if input.cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
-            return Err(PoseError::Cancelled);
-        }
-        record.iterations += 1;
-        let r = current.residual_n;
-        // Without enough contact the tangent is singular: the head is pushed by r, so let it
-        // move along r into the glenoid by a small step.
-        let step = match current.jacobian_n_per_mm.try_inverse() {
-            Some(j_inv) if current.contact.active.len() >= 3 => -(j_inv * r),
-            _ => r.normalize() * 0.02,
-        };
-        let mut alpha = 1.0;
-        let mut trial;
-        loop {
-            trial = evaluate_pose(input, compliance, current.head_centre_mm + step * alpha, &current.contact.active, contact_settings)?;
-            if trial.residual_n.norm() < (1.0 - 1e-4 * alpha) * r.norm() {
-                failed_line_searches = 0;
-                break;
-            }
-            if alpha < 1e-3 {
-                failed_line_searches += 1;
-                break;
-            }
-            alpha *= 0.5;
-            record.line_search_cuts += 1;
-        }
-        // Twice in a row no step along the Newton direction reduces the imbalance: there is
-        // no equilibrium nearby (typically the muscles push the head out of the cavity).
-        if failed_line_searches >= 2 {
-            record.stop_reason = Some(format!(
-                "no step reduces the force imbalance ({:.3} N) any more: no equilibrium near this head position",
-                current.residual_n.norm()
-            ));
-            break;
-        }
-        if trial.contact.active != current.contact.active {
-            record.contact_active_set_changes += 1;
-        }
-        if trial.sharing.active_lower != current.sharing.active_lower
-            || trial.sharing.active_upper != current.sharing.active_upper
-            || trial.sharing.active_facets != current.sharing.active_facets
-        {
-            record.sharing_active_set_changes += 1;
-        }
-        let increment = (step * alpha).norm();
-        current = trial;
-        record.residual_history_n.push(current.residual_n.norm());
-        record.increment_history_mm.push(increment);
-        if current.residual_n.norm() <= settings.force_tolerance * force_scale(&current)
-            && increment <= settings.increment_tolerance_mm
-        {
-            record.converged = true;
-            break;
-        }
-        // Stagnation: Newton near a solution gains orders of magnitude in a few steps; less
-        // than a halving over five iterations means a kink (an active set flipping) holds it.
-        let h = &record.residual_history_n;
-        if h.len() > 8 && h[h.len() - 1] > 0.5 * h[h.len() - 6] {
-            record.stop_reason = Some(format!("stagnated at {:.3} N of force imbalance", current.residual_n.norm()));
-            break;
-        }
+    control: NewtonControl,
+) -> Result<(PoseEvaluation, NewtonRecord), PoseError> {
+    let mut problem = PoseProblem { input, compliance, warm_active: warm_active.to_vec(), contact_settings };
+    match newton::solve(&mut problem, start_mm, settings, control) {
+        Ok(s) => Ok((s.evaluation.data, s.record)),
+        Err(NewtonError::Cancelled) => Err(PoseError::Cancelled),
+        Err(NewtonError::Problem(e)) => Err(e),
     }
-    Ok((current, record))
+}
+
+/// Predictor for a pose without a neighbour: in a sphere-in-sphere joint the contact force
+/// passes through the head centre and the glenoid's centre of curvature C, so at
+/// equilibrium the head sits at c = C + (R_glenoid − R_head + δ)·F̂, F̂ the direction of the
+/// muscle + load resultant on the humerus (towards the glenoid) and δ a small approach
+/// ([`SEATING_APPROACH_MM`]). Three fixed-point steps (the resultant depends weakly on c) put
+/// Newton close to the solution. Returns `start` if the pose cannot be evaluated there.
+pub fn seat_along_resultant(
+    input: &PoseInput,
+    compliance: &mut SurfaceCompliance,
+    start: Vector3<f64>,
+    contact_settings: &ContactSettings,
+) -> Vector3<f64> {
+    let glenoid_radius_mm = input.glenoid_radius_mm;
+    let centre_of_curvature = input.frame.point_to_scapula(Vector3::new(0.0, 0.0, glenoid_radius_mm));
+    let mut c = start;
+    for _ in 0..3 {
+        let Ok(e) = evaluate_pose(input, compliance, c, &[], contact_settings) else { return start };
+        let f = e.muscle_and_load_resultant_n();
+        // The resultant must press the head into the glenoid (against its outward normal).
+        if f.norm() == 0.0 || f.dot(&input.frame.normal()) >= 0.0 {
+            return c;
+        }
+        c = centre_of_curvature + f.normalize() * (glenoid_radius_mm - input.head_radius_mm + SEATING_APPROACH_MM);
+    }
+    c
 }

@@ -15,15 +15,16 @@ use std::time::Instant;
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::contact::{ContactSettings, SurfaceCompliance};
+use crate::contact::ContactSettings;
 use crate::geometry::{ArmPose, GlenoidFrame, Kinematics, GRAVITY_M_PER_S2};
 use crate::muscle::unit::units_from_config;
 use crate::muscle::MuscleUnit;
 use crate::scenario::{EmgOutsideRange, LoadedScenario, SharingAlgorithm, SharingMethod, UntrackedMuscles};
 use crate::sharing::emg_table::EmgTable;
 use crate::sharing::{QpAlgorithm, SharingError, UntrackedTreatment};
-use crate::solve::pose::{solve_pose, PoseError, PoseInput, PoseRecord, PoseSharing};
-use crate::solve::NewtonSettings;
+use crate::solve::newton::Retry;
+use crate::solve::pose::{seat_along_resultant, solve_pose, unsolved_record, PoseError, PoseInput, PoseSharing};
+use crate::solve::{NewtonControl, NewtonRecord, NewtonSettings};
 
 use super::{contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
 
@@ -74,7 +75,7 @@ pub struct PoseResult {
     pub status: PoseStatus,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub message: Option<String>,
-    pub record: PoseRecord,
+    pub record: NewtonRecord,
     /// Head centre, scapula frame, mm.
     pub head_centre_mm: [f64; 3],
     /// Head translation from its seated position, glenoid frame: [AP, SI, normal], mm.
@@ -251,27 +252,17 @@ pub fn run_abduction_on(
                 pose,
                 frame: &setup.frame,
                 head_radius_mm,
+                glenoid_radius_mm: s.implant.glenoid_radius_mm,
                 arm_mass_kg: setup.kinematics.arm_mass_kg,
                 hand_load_n: setup.kinematics.hand_load_n,
                 sharing: &sharing,
                 stability_cone_deg: s.sharing.stability_cone_deg,
-                cancel: control.cancel,
             };
             if warm.is_empty() {
-                start = seat_along_resultant(&input, &mut compliance, start, s.implant.glenoid_radius_mm, &contact_settings);
+                start = seat_along_resultant(&input, &mut compliance, start, &contact_settings);
             }
-            let mut outcome = solve_pose(&input, &mut compliance, start, &warm, &contact_settings, &newton);
-            // Newton can stall where the active set of the sharing (bounds, cone facets) flips
-            // between iterates; restart once from the predictor seated along the resultant.
-            if let Ok((eval, record)) = &outcome {
-                if !record.converged {
-                    let reseated = seat_along_resultant(&input, &mut compliance, eval.head_centre_mm, s.implant.glenoid_radius_mm, &contact_settings);
-                    let retry = solve_pose(&input, &mut compliance, reseated, &[], &contact_settings, &newton);
-                    if matches!(&retry, Ok((_, r)) if r.converged) {
-                        outcome = retry;
-                    }
-                }
-            }
+            let solve_control = NewtonControl { cancel: control.cancel, retry: Retry::OnceFromRestart };
+            let outcome = solve_pose(&input, &mut compliance, start, &warm, &contact_settings, &newton, solve_control);
             if matches!(outcome, Err(PoseError::Cancelled)) {
                 return Err(StudyError::Cancelled);
             }
@@ -294,7 +285,7 @@ pub fn run_abduction_on(
                         format!(
                             "Newton did not converge in {} iterations ({}); muscles + loads push the head with {:.1} N of shear (AP {:.1}, SI {:.1}) against {:.1} N of compression (shear/compression {:.2}); residual history (N): {:?}",
                             record.iterations,
-                            record.stop_reason.as_deref().unwrap_or("iteration limit"),
+                            record.stop_reason.as_deref().unwrap_or("no reason recorded"),
                             shear,
                             g.x,
                             g.y,
@@ -373,33 +364,6 @@ pub fn run_abduction_on(
     })
 }
 
-/// Predictor for a pose without a neighbour: in a sphere-in-sphere joint the contact force
-/// passes through the head centre and the glenoid's centre of curvature C, so at
-/// equilibrium the head sits at c = C + (R_glenoid − R_head + δ)·F̂, F̂ the direction of the
-/// muscle + load resultant on the humerus (towards the glenoid) and δ a small approach
-/// (0.02 mm). Three fixed-point steps (the resultant depends weakly on c) put Newton close
-/// to the solution.
-fn seat_along_resultant(
-    input: &PoseInput,
-    compliance: &mut SurfaceCompliance,
-    start: Vector3<f64>,
-    glenoid_radius_mm: f64,
-    contact_settings: &ContactSettings,
-) -> Vector3<f64> {
-    let centre_of_curvature = input.frame.point_to_scapula(Vector3::new(0.0, 0.0, glenoid_radius_mm));
-    let mut c = start;
-    for _ in 0..3 {
-        let Ok(e) = crate::solve::pose::evaluate_pose(input, compliance, c, &[], contact_settings) else { return start };
-        let f = e.muscle_and_load_resultant_n();
-        // The resultant must press the head into the glenoid (against its outward normal).
-        if f.norm() == 0.0 || f.dot(&input.frame.normal()) >= 0.0 {
-            return c;
-        }
-        c = centre_of_curvature + f.normalize() * (glenoid_radius_mm - input.head_radius_mm + 0.02);
-    }
-    c
-}
-
 /// A pose without a solution: its status and message, no forces.
 fn failed_pose(
     method: &'static str,
@@ -416,7 +380,7 @@ fn failed_pose(
         glenohumeral_elevation_deg: pose.glenohumeral_elevation_deg,
         status,
         message: Some(message),
-        record: PoseRecord::default(),
+        record: unsolved_record(),
         head_centre_mm: last_centre.into(),
         head_translation_mm: frame.head_translation_mm(last_centre, head_radius_mm).into(),
         contact_force_n: [f64::NAN; 3],

@@ -1,0 +1,191 @@
+//! The driver on toy problems whose behaviour is known in closed form: a smooth quadratic
+//! system (quadratic convergence with its theoretical constant), a residual without a root
+//! (a clean stop, no hang), a piecewise-linear problem with a kink (an active set to find),
+//! the retry from a restart, and cancellation.
+
+use std::sync::atomic::AtomicBool;
+
+use nalgebra::{Matrix2, Vector1, Vector2, SMatrix, SVector};
+
+use super::*;
+
+/// r(x) = (x₀² + x₁² − 4, x₀x₁ − 1): a quadratic map, so one Newton step from x leaves exactly
+/// r(x + Δ) = ½ r''[Δ, Δ] = (Δ₀² + Δ₁², Δ₀Δ₁), of norm ≤ √(1 + ¼)|Δ|² ≤ 1.118 |J⁻¹|² |r(x)|².
+/// Logs every state it is evaluated at.
+struct Circle {
+    visited: Vec<Vector2<f64>>,
+}
+
+/// √(1 + ¼): the bound |(Δ₀² + Δ₁², Δ₀Δ₁)| / |Δ|² of the circle problem (|Δ₀Δ₁| ≤ ½|Δ|²).
+const CIRCLE_SECOND_DERIVATIVE_BOUND: f64 = 1.118_034;
+
+impl NewtonProblem<2> for Circle {
+    type Data = ();
+    type Error = std::convert::Infallible;
+    fn evaluate(&mut self, x: &Vector2<f64>, _: Option<&()>) -> Result<Evaluation<2, ()>, Self::Error> {
+        self.visited.push(*x);
+        Ok(Evaluation {
+            residual: Vector2::new(x[0] * x[0] + x[1] * x[1] - 4.0, x[0] * x[1] - 1.0),
+            tangent: Some(Matrix2::new(2.0 * x[0], 2.0 * x[1], x[1], x[0])),
+            residual_scale_n: 4.0,
+            data: (),
+        })
+    }
+    fn fallback_step(&self, at: &Evaluation<2, ()>) -> Vector2<f64> {
+        -at.residual
+    }
+}
+
+#[test]
+fn smooth_problem_converges_quadratically_with_the_theoretical_constant() {
+    let mut p = Circle { visited: Vec::new() };
+    let s = solve(&mut p, Vector2::new(2.4, 0.9), &NewtonSettings::default(), NewtonControl::default()).unwrap();
+    let rec = &s.record;
+    assert!(rec.converged, "{rec:?}");
+    assert_eq!(rec.stop_reason, None);
+    // The root x₀² = 2 + √3, x₁ = 1/x₀.
+    let x0 = (2.0 + 3f64.sqrt()).sqrt();
+    assert!((s.state - Vector2::new(x0, 1.0 / x0)).norm() < 1e-12, "{}", s.state);
+    // Every step was a full Newton step, so each evaluation is an accepted iterate.
+    assert_eq!(rec.line_search_cuts, 0);
+    assert_eq!(p.visited.len(), rec.residual_history_n.len());
+    let mut judged = 0;
+    for (k, w) in rec.residual_history_n.windows(2).enumerate() {
+        // Judged while r_k ≥ 1e-6: below that r_{k+1} ~ 1e-12 · C nears the round-off floor
+        // of the residual (~1e-15 for terms of size 4) and the ratio measures round-off.
+        if w[0] < 1e-6 {
+            continue;
+        }
+        let x = p.visited[k];
+        let j_inv = Matrix2::new(2.0 * x[0], 2.0 * x[1], x[1], x[0]).try_inverse().unwrap();
+        // Frobenius norm ≥ spectral norm: a valid (slightly loose) bound.
+        let bound = CIRCLE_SECOND_DERIVATIVE_BOUND * j_inv.norm_squared();
+        let ratio = w[1] / (w[0] * w[0]);
+        println!("k = {k}: r_k = {:.3e}, r_(k+1)/r_k² = {ratio:.4}, bound {bound:.4}", w[0]);
+        assert!(ratio <= bound, "step {k}: r_(k+1)/r_k² = {ratio} above the Newton bound {bound}");
+        judged += 1;
+    }
+    assert!(judged >= 3, "too few steps judged: {:?}", rec.residual_history_n);
+}
+
+/// r(x) = x² + 1: no real root; |r| is smallest (1) at x = 0 where the tangent 2x vanishes.
+/// Right of `root_side_from` the residual is x − 12 instead (a root at 12), for the retry test.
+struct NoRoot {
+    root_side_from: f64,
+}
+
+impl NewtonProblem<1> for NoRoot {
+    type Data = ();
+    type Error = std::convert::Infallible;
+    fn evaluate(&mut self, x: &Vector1<f64>, _: Option<&()>) -> Result<Evaluation<1, ()>, Self::Error> {
+        let (r, j) = if x[0] >= self.root_side_from { (x[0] - 12.0, 1.0) } else { (x[0] * x[0] + 1.0, 2.0 * x[0]) };
+        Ok(Evaluation { residual: Vector1::new(r), tangent: Some(SMatrix::<f64, 1, 1>::new(j)), residual_scale_n: 1.0, data: () })
+    }
+    fn fallback_step(&self, at: &Evaluation<1, ()>) -> Vector1<f64> {
+        -0.1 * at.residual
+    }
+    fn restart(&mut self, _: &()) -> Result<Option<SVector<f64, 1>>, Self::Error> {
+        Ok(Some(Vector1::new(11.0)))
+    }
+}
+
+#[test]
+fn problem_without_a_root_stops_with_a_reason() {
+    let mut p = NoRoot { root_side_from: f64::INFINITY };
+    let settings = NewtonSettings::default();
+    let s = solve(&mut p, Vector1::new(0.5), &settings, NewtonControl::default()).unwrap();
+    let rec = &s.record;
+    println!("{rec:?}");
+    assert!(!rec.converged);
+    let reason = rec.stop_reason.as_deref().unwrap();
+    assert!(reason.contains("stagnated") || reason.contains("no step reduces"), "{reason}");
+    // Stopped by a criterion before the iteration limit, and never below min |r| = 1.
+    assert!(rec.iterations < settings.max_iterations, "{rec:?}");
+    assert!(rec.residual_history_n.iter().all(|&r| r >= 1.0));
+    // With no retry asked for, the restart is not used.
+    assert!(!rec.restarted);
+}
+
+#[test]
+fn iteration_limit_is_a_stop_reason() {
+    let mut p = NoRoot { root_side_from: f64::INFINITY };
+    let settings = NewtonSettings { max_iterations: 2, ..Default::default() };
+    let s = solve(&mut p, Vector1::new(0.5), &settings, NewtonControl::default()).unwrap();
+    assert!(!s.record.converged);
+    assert_eq!(s.record.iterations, 2);
+    assert_eq!(s.record.stop_reason.as_deref(), Some("iteration limit (2) reached"));
+}
+
+#[test]
+fn unconverged_run_is_retried_once_from_the_restart() {
+    let mut p = NoRoot { root_side_from: 10.0 };
+    let control = NewtonControl { retry: Retry::OnceFromRestart, ..Default::default() };
+    let s = solve(&mut p, Vector1::new(0.5), &NewtonSettings::default(), control).unwrap();
+    assert!(s.record.converged && s.record.restarted, "{:?}", s.record);
+    assert!((s.state[0] - 12.0).abs() < 1e-12);
+    // The retry's own history: a linear residual is solved by the first step.
+    assert_eq!(s.record.iterations, 1);
+}
+
+#[test]
+fn cancelled_solve_returns_cancelled() {
+    let stop = AtomicBool::new(true);
+    let mut p = Circle { visited: Vec::new() };
+    let control = NewtonControl { cancel: Some(&stop), ..Default::default() };
+    let r = solve(&mut p, Vector2::new(2.4, 0.9), &NewtonSettings::default(), control);
+    assert!(matches!(r, Err(NewtonError::Cancelled)));
+    assert_eq!(p.visited.len(), 1, "only the start is evaluated");
+}
+
+/// A linear spring K x pressed against a stiff one-sided support at x₀ = 1 (stiffness k_c,
+/// active when x₀ > 1), loaded by f: r(x) = f − K x − k_c max(0, x₀ − 1) e₀. Piecewise linear
+/// with a kink, like contact. Data: whether the support is active.
+struct Kinked;
+
+const KINK_K: Matrix2<f64> = Matrix2::new(1.0, 0.3, 0.3, 2.0);
+const KINK_SUPPORT: f64 = 100.0;
+const KINK_LOAD: Vector2<f64> = Vector2::new(10.0, 1.0);
+
+impl NewtonProblem<2> for Kinked {
+    type Data = bool;
+    type Error = std::convert::Infallible;
+    fn evaluate(&mut self, x: &Vector2<f64>, _: Option<&bool>) -> Result<Evaluation<2, bool>, Self::Error> {
+        let active = x[0] > 1.0;
+        let mut r = KINK_LOAD - KINK_K * x;
+        let mut j = -KINK_K;
+        if active {
+            r[0] -= KINK_SUPPORT * (x[0] - 1.0);
+            j[(0, 0)] -= KINK_SUPPORT;
+        }
+        Ok(Evaluation { residual: r, tangent: Some(j), residual_scale_n: KINK_LOAD.norm(), data: active })
+    }
+    fn fallback_step(&self, at: &Evaluation<2, bool>) -> Vector2<f64> {
+        at.residual
+    }
+    fn active_set_names(&self) -> &'static [&'static str] {
+        &["support_active_set_changes"]
+    }
+    fn changed_active_sets(&self, before: &bool, after: &bool) -> Vec<&'static str> {
+        if before != after { vec!["support_active_set_changes"] } else { Vec::new() }
+    }
+}
+
+#[test]
+fn kinked_problem_finds_its_active_set_and_converges() {
+    let mut p = Kinked;
+    let s = solve(&mut p, Vector2::zeros(), &NewtonSettings::default(), NewtonControl::default()).unwrap();
+    let rec = &s.record;
+    println!("{rec:?}");
+    assert!(rec.converged, "{rec:?}");
+    assert!(s.evaluation.data, "the support carries load at the solution");
+    assert!(rec.changes_of("support_active_set_changes") >= 1);
+    // The solution of the active branch: (K + k_c e₀e₀ᵀ) x = f + k_c e₀.
+    let mut k = KINK_K;
+    k[(0, 0)] += KINK_SUPPORT;
+    let x = k.try_inverse().unwrap() * (KINK_LOAD + Vector2::new(KINK_SUPPORT, 0.0));
+    assert!((s.state - x).norm() < 1e-12, "{} vs {x}", s.state);
+    // Piecewise linear: once on the right branch a full step is exact; the kink costs line-search cuts only.
+    assert!(rec.iterations <= 6, "{rec:?}");
+    let json = serde_json::to_value(rec).unwrap();
+    assert_eq!(json["support_active_set_changes"], rec.changes_of("support_active_set_changes"));
+}
