@@ -250,6 +250,8 @@ pub fn solve_contact(
     }
 }
 
+/// One contact solve with a fixed candidate margin: the candidate search, the LCP on the
+/// candidates, then the state (forces, displacements, energy, force and stiffness on the head).
 fn solve_contact_within_margin(
     compliance: &mut SurfaceCompliance,
     head_centre_mm: Vector3<f64>,
@@ -257,166 +259,187 @@ fn solve_contact_within_margin(
     warm_active: &[usize],
     settings: &ContactSettings,
 ) -> Result<ContactState, ContactError> {
-    let surface = compliance.surface;
-    let c = head_centre_mm;
-    // Candidates: nodes whose rigid gap is within the margin.
-    let mut candidates = Vec::new();
-    let mut cand_normal = Vec::new();
-    let mut cand_dist = Vec::new();
-    let mut cand_gap0 = Vec::new();
-    let mut pos_of = vec![usize::MAX; surface.len()];
-    for (i, x) in surface.positions_mm.iter().enumerate() {
-        let rho = (x - c).norm();
-        let g0 = rho - head_radius_mm;
-        if g0 < settings.candidate_margin_mm {
-            pos_of[i] = candidates.len();
-            candidates.push(i);
-            cand_normal.push((x - c) / rho);
-            cand_dist.push(rho);
-            cand_gap0.push(g0);
-        }
-    }
-    let n_c = candidates.len();
-    let mut lcp = Lcp { candidates: &candidates, normals: &cand_normal, gap0: &cand_gap0, columns: vec![None; n_c] };
+    let cands = Candidates::find(compliance.surface, head_centre_mm, head_radius_mm, settings.candidate_margin_mm);
+    let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()] };
+    let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
+    assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head_radius_mm)
+}
 
-    // Phase 1: primal–dual active set (semi-smooth Newton on min(λ, g) = 0). From a warm
-    // start it settles in a few iterations; if it cycles or runs long, phase 2 (Lawson–Hanson,
-    // which always terminates) takes over from the last set with λ = 0.
-    let mut set: Vec<usize> = warm_active.iter().map(|&i| pos_of[i]).filter(|&k| k != usize::MAX).collect();
+/// The surface nodes that may touch the head: rigid gap g⁰ = ρ − R below the margin.
+struct Candidates {
+    /// Surface node of each candidate.
+    nodes: Vec<usize>,
+    /// nᵢ = (Xᵢ − c)/ρᵢ, ρᵢ and g⁰ᵢ of each candidate.
+    normals: Vec<Vector3<f64>>,
+    distances_mm: Vec<f64>,
+    gap0_mm: Vec<f64>,
+    /// Candidate position of each surface node (`usize::MAX` if not a candidate).
+    position_of: Vec<usize>,
+}
+
+impl Candidates {
+    fn find(surface: &ArticularSurface, c: Vector3<f64>, head_radius_mm: f64, margin_mm: f64) -> Self {
+        let mut cands =
+            Self { nodes: Vec::new(), normals: Vec::new(), distances_mm: Vec::new(), gap0_mm: Vec::new(), position_of: vec![usize::MAX; surface.len()] };
+        for (i, x) in surface.positions_mm.iter().enumerate() {
+            let rho = (x - c).norm();
+            let g0 = rho - head_radius_mm;
+            if g0 < margin_mm {
+                cands.position_of[i] = cands.nodes.len();
+                cands.nodes.push(i);
+                cands.normals.push((x - c) / rho);
+                cands.distances_mm.push(rho);
+                cands.gap0_mm.push(g0);
+            }
+        }
+        cands
+    }
+}
+
+/// The solved LCP: the active set (candidate positions), λ on it, the gaps of every
+/// candidate, and the active-set iterations taken.
+struct LcpSolution {
+    set: Vec<usize>,
+    lambda: Vec<f64>,
+    gaps_mm: Vec<f64>,
+    iterations: usize,
+}
+
+/// Solves the contact LCP from the warm active set (surface nodes `warm_active`; if none of
+/// them is a candidate, the rigidly penetrating candidates).
+///
+/// Phase 1: primal–dual active set (semi-smooth Newton on min(λ, g) = 0). From a warm start
+/// it settles in a few iterations; if it cycles or runs long, phase 2 (Lawson–Hanson, which
+/// always terminates) takes over from the last set with λ = 0.
+fn solve_lcp(
+    compliance: &mut SurfaceCompliance,
+    lcp: &mut Lcp,
+    position_of: &[usize],
+    warm_active: &[usize],
+    gap_tolerance_mm: f64,
+) -> Result<LcpSolution, ContactError> {
+    let mut set: Vec<usize> = warm_active.iter().map(|&i| position_of[i]).filter(|&k| k != usize::MAX).collect();
     set.sort_unstable();
     set.dedup();
     if set.is_empty() {
-        set = (0..n_c).filter(|&k| cand_gap0[k] < 0.0).collect();
+        set = (0..lcp.gap0.len()).filter(|&k| lcp.gap0[k] < 0.0).collect();
     }
     let mut iterations = 0;
     let mut seen_sets: Vec<Vec<usize>> = Vec::new();
-    let mut solution: Option<(Vec<f64>, Vec<f64>)> = None; // (λ on set, gaps of all candidates)
     for _ in 0..25 {
         iterations += 1;
-        lcp.prepare(compliance, &set, &pos_of);
+        lcp.prepare(compliance, &set, position_of);
         let z = lcp.solve_on(&set)?;
         let g = lcp.gaps(&set, &z);
         let mut next: Vec<usize> = set.iter().zip(&z).filter(|(_, &l)| l > 0.0).map(|(&k, _)| k).collect();
-        next.extend(penetrating_outside(&set, &g, settings.gap_tolerance_mm));
+        next.extend(penetrating_outside(&set, &g, gap_tolerance_mm));
         next.sort_unstable();
         if next == set {
-            solution = Some((z, g));
-            break;
+            return Ok(LcpSolution { set, lambda: z, gaps_mm: g, iterations });
         }
         if seen_sets.contains(&next) {
             break;
         }
         seen_sets.push(std::mem::replace(&mut set, next));
     }
-    // Phase 2: Lawson–Hanson primal active set for min ½λᵀDλ + g⁰ᵀλ, λ ≥ 0, from λ = 0 on
-    // the last set. Violators enter together for `batch_outer_limit` outer iterations, then
-    // one at a time, which guarantees termination.
-    let (lambda, gaps_all) = match solution {
-        Some(sol) => sol,
-        None => {
-            let batch_outer_limit = 50;
-            let max_iterations = batch_outer_limit + 10 * n_c.max(10);
-            let mut lambda = vec![0.0; set.len()];
-            let mut outer = 0;
-            loop {
-                outer += 1;
-                iterations += 1;
-                if outer > max_iterations {
-                    return Err(ContactError::NoConvergence(max_iterations));
-                }
-                lcp.prepare(compliance, &set, &pos_of);
-                // Inner loop: move to the minimiser on the current face, keeping λ ≥ 0.
-                while !set.is_empty() {
-                    let z = lcp.solve_on(&set)?;
-                    if z.iter().all(|&v| v > 0.0) {
-                        lambda = z;
-                        break;
-                    }
-                    let mut alpha = 1.0f64;
-                    for r in 0..set.len() {
-                        if z[r] <= 0.0 {
-                            alpha = alpha.min(lambda[r] / (lambda[r] - z[r]));
-                        }
-                    }
-                    let scale = lambda.iter().fold(0.0f64, |a, &b| a.max(b)).max(1e-300);
-                    let (mut keep_set, mut keep_lambda) = (Vec::new(), Vec::new());
-                    for r in 0..set.len() {
-                        let l = lambda[r] + alpha * (z[r] - lambda[r]);
-                        if l > 1e-12 * scale {
-                            keep_set.push(set[r]);
-                            keep_lambda.push(l);
-                        }
-                    }
-                    set = keep_set;
-                    lambda = keep_lambda;
-                }
-                let g = lcp.gaps(&set, &lambda);
-                let mut violators: Vec<(usize, f64)> =
-                    penetrating_outside(&set, &g, settings.gap_tolerance_mm).into_iter().map(|k| (k, g[k])).collect();
-                if violators.is_empty() {
-                    break (lambda, g);
-                }
-                violators.sort_by(|a, b| a.1.total_cmp(&b.1));
-                if outer > batch_outer_limit {
-                    violators.truncate(1);
-                }
-                for (k, _) in violators {
-                    set.push(k);
-                    lambda.push(0.0);
+    lawson_hanson(compliance, lcp, position_of, set, iterations, gap_tolerance_mm)
+}
+
+/// Phase 2: Lawson–Hanson primal active set for min ½λᵀDλ + g⁰ᵀλ, λ ≥ 0, from λ = 0 on
+/// `set`. Violators enter together for `batch_outer_limit` outer iterations, then one at a
+/// time, which guarantees termination. `iterations` are those already taken by phase 1.
+fn lawson_hanson(
+    compliance: &mut SurfaceCompliance,
+    lcp: &mut Lcp,
+    position_of: &[usize],
+    mut set: Vec<usize>,
+    mut iterations: usize,
+    gap_tolerance_mm: f64,
+) -> Result<LcpSolution, ContactError> {
+    let n_c = lcp.gap0.len();
+    let batch_outer_limit = 50;
+    let max_iterations = batch_outer_limit + 10 * n_c.max(10);
+    let mut lambda = vec![0.0; set.len()];
+    let mut outer = 0;
+    loop {
+        outer += 1;
+        iterations += 1;
+        if outer > max_iterations {
+            return Err(ContactError::NoConvergence(max_iterations));
+        }
+        lcp.prepare(compliance, &set, position_of);
+        // Inner loop: move to the minimiser on the current face, keeping λ ≥ 0.
+        while !set.is_empty() {
+            let z = lcp.solve_on(&set)?;
+            if z.iter().all(|&v| v > 0.0) {
+                lambda = z;
+                break;
+            }
+            let mut alpha = 1.0f64;
+            for r in 0..set.len() {
+                if z[r] <= 0.0 {
+                    alpha = alpha.min(lambda[r] / (lambda[r] - z[r]));
                 }
             }
+            let scale = lambda.iter().fold(0.0f64, |a, &b| a.max(b)).max(1e-300);
+            let (mut keep_set, mut keep_lambda) = (Vec::new(), Vec::new());
+            for r in 0..set.len() {
+                let l = lambda[r] + alpha * (z[r] - lambda[r]);
+                if l > 1e-12 * scale {
+                    keep_set.push(set[r]);
+                    keep_lambda.push(l);
+                }
+            }
+            set = keep_set;
+            lambda = keep_lambda;
         }
-    };
+        let g = lcp.gaps(&set, &lambda);
+        let mut violators: Vec<(usize, f64)> =
+            penetrating_outside(&set, &g, gap_tolerance_mm).into_iter().map(|k| (k, g[k])).collect();
+        if violators.is_empty() {
+            return Ok(LcpSolution { set, lambda, gaps_mm: g, iterations });
+        }
+        violators.sort_by(|a, b| a.1.total_cmp(&b.1));
+        if outer > batch_outer_limit {
+            violators.truncate(1);
+        }
+        for (k, _) in violators {
+            set.push(k);
+            lambda.push(0.0);
+        }
+    }
+}
 
-    // Post-processing on the active set. The largest normal surface displacement among the
-    // candidates, |gᵢ − g⁰ᵢ| = |nᵢ·uᵢ|, is what the candidate margin must exceed.
-    let max_displacement_mm = (0..n_c).map(|k| (gaps_all[k] - cand_gap0[k]).abs()).fold(0.0, f64::max);
+/// The contact state from the LCP solution: displacements uᵢ = Σⱼ Gᵢⱼ nⱼ λⱼ, the energy
+/// E = ½ Σ λᵢ nᵢ·uᵢ, its gradient ∇E = Σ λᵢ tᵢ, and the stiffness ∇²E ([`head_stiffness`]).
+fn assemble_state(
+    compliance: &SurfaceCompliance,
+    lcp: &Lcp,
+    cands: &Candidates,
+    solution: LcpSolution,
+    head_centre_mm: Vector3<f64>,
+    head_radius_mm: f64,
+) -> Result<ContactState, ContactError> {
+    let LcpSolution { set, lambda, gaps_mm: gaps_all, iterations } = solution;
+    // The largest normal surface displacement among the candidates, |gᵢ − g⁰ᵢ| = |nᵢ·uᵢ|, is
+    // what the candidate margin must exceed.
+    let max_displacement_mm = (0..cands.nodes.len()).map(|k| (gaps_all[k] - cands.gap0_mm[k]).abs()).fold(0.0, f64::max);
     let m = set.len();
-    let active: Vec<usize> = set.iter().map(|&k| candidates[k]).collect();
-    let normals: Vec<Vector3<f64>> = set.iter().map(|&k| cand_normal[k]).collect();
-    let distances_mm: Vec<f64> = set.iter().map(|&k| cand_dist[k]).collect();
+    let active: Vec<usize> = set.iter().map(|&k| cands.nodes[k]).collect();
+    let normals: Vec<Vector3<f64>> = set.iter().map(|&k| cands.normals[k]).collect();
+    let distances_mm: Vec<f64> = set.iter().map(|&k| cands.distances_mm[k]).collect();
     // G blocks among the active nodes, then uᵢ = Σⱼ Gᵢⱼ nⱼ λⱼ.
     let blocks: Vec<Matrix3<f64>> = (0..m * m).map(|rs| compliance.block(active[rs / m], active[rs % m])).collect();
     let block = |r: usize, s: usize| &blocks[r * m + s];
     let displacement_mm: Vec<Vector3<f64>> =
         (0..m).map(|r| (0..m).map(|s| block(r, s) * (normals[s] * lambda[s])).sum()).collect();
-    let projector = |n: &Vector3<f64>| Matrix3::identity() - n * n.transpose();
     let energy_nmm = 0.5 * (0..m).map(|r| lambda[r] * normals[r].dot(&displacement_mm[r])).sum::<f64>();
     let tangents: Vec<Vector3<f64>> =
         (0..m).map(|r| normals[r] + projector(&normals[r]) * displacement_mm[r] / distances_mm[r]).collect();
     let energy_gradient_n: Vector3<f64> = (0..m).map(|r| tangents[r] * lambda[r]).sum();
-
-    // Stiffness K = ∇²E (see module docs). With Λ = ∂λ/∂c = D⁻¹(N + H):
-    //   Mᵢ = Σⱼ Gᵢⱼ Pⱼ λⱼ/ρⱼ,  hᵢᵀ = (Pᵢuᵢ)ᵀ/ρᵢ + nᵢᵀMᵢ,
-    //   K = Σᵢ tᵢΛᵢᵀ + Σᵢ λᵢ[ −Pᵢ/ρᵢ + ((nᵢ·uᵢ)Pᵢ + nᵢ(Pᵢuᵢ)ᵀ + (Pᵢuᵢ)nᵢᵀ)/ρᵢ² + Pᵢ(Σⱼ Gᵢⱼnⱼ Λⱼᵀ − Mᵢ)/ρᵢ ].
-    let mut dforce_dcentre = vec![Vector3::zeros(); m];
-    let mut stiffness = Matrix3::zeros();
-    if m > 0 {
-        let p: Vec<Matrix3<f64>> = normals.iter().map(projector).collect();
-        let weighted_p: Vec<Matrix3<f64>> = (0..m).map(|s| p[s] * (lambda[s] / distances_mm[s])).collect();
-        let mmat: Vec<Matrix3<f64>> = (0..m).map(|r| (0..m).map(|s| block(r, s) * weighted_p[s]).sum()).collect();
-        let rhs = Mat::<f64>::from_fn(m, 3, |r, q| {
-            let h = (p[r] * displacement_mm[r]) / distances_mm[r] + mmat[r].transpose() * normals[r];
-            normals[r][q] + h[q]
-        });
-        let big_lambda = lcp.factor(&set)?.solve(&rhs);
-        for r in 0..m {
-            dforce_dcentre[r] = Vector3::new(big_lambda[(r, 0)], big_lambda[(r, 1)], big_lambda[(r, 2)]);
-        }
-        let gn: Vec<Vector3<f64>> = (0..m * m).map(|rs| block(rs / m, rs % m) * normals[rs % m]).collect();
-        for r in 0..m {
-            let (n, u, rho, l) = (normals[r], displacement_mm[r], distances_mm[r], lambda[r]);
-            let pu = p[r] * u;
-            let du_dc: Matrix3<f64> =
-                (0..m).map(|s| gn[r * m + s] * dforce_dcentre[s].transpose()).sum::<Matrix3<f64>>() - mmat[r];
-            stiffness += tangents[r] * dforce_dcentre[r].transpose();
-            stiffness += (-p[r] / rho
-                + (p[r] * n.dot(&u) + n * pu.transpose() + pu * n.transpose()) / (rho * rho)
-                + p[r] * du_dc / rho)
-                * l;
-        }
-    }
-    let touches_rim = active.iter().any(|&i| surface.on_rim[i]);
+    let active_nodes = ActiveNodes { set: &set, normals: &normals, distances_mm: &distances_mm, lambda: &lambda, displacement_mm: &displacement_mm, tangents: &tangents, blocks: &blocks };
+    let (dforce_dcentre, stiffness) = head_stiffness(lcp, &active_nodes)?;
+    let touches_rim = active.iter().any(|&i| compliance.surface.on_rim[i]);
     Ok(ContactState {
         head_centre_mm,
         head_radius_mm,
@@ -433,6 +456,62 @@ fn solve_contact_within_margin(
         max_displacement_mm,
         touches_rim,
     })
+}
+
+/// Pᵢ = I − nᵢnᵢᵀ: the projector onto the plane normal to n.
+fn projector(n: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::identity() - n * n.transpose()
+}
+
+/// The active nodes' quantities the stiffness needs (all in active-set order; `blocks` the
+/// m × m compliance blocks Gᵣₛ, row-major).
+struct ActiveNodes<'a> {
+    set: &'a [usize],
+    normals: &'a [Vector3<f64>],
+    distances_mm: &'a [f64],
+    lambda: &'a [f64],
+    displacement_mm: &'a [Vector3<f64>],
+    tangents: &'a [Vector3<f64>],
+    blocks: &'a [Matrix3<f64>],
+}
+
+/// ∂λ/∂c of the active nodes and the stiffness K = ∇²E (see module docs). With
+/// Λ = ∂λ/∂c = D⁻¹(N + H):
+///   Mᵢ = Σⱼ Gᵢⱼ Pⱼ λⱼ/ρⱼ,  hᵢᵀ = (Pᵢuᵢ)ᵀ/ρᵢ + nᵢᵀMᵢ,
+///   K = Σᵢ tᵢΛᵢᵀ + Σᵢ λᵢ[ −Pᵢ/ρᵢ + ((nᵢ·uᵢ)Pᵢ + nᵢ(Pᵢuᵢ)ᵀ + (Pᵢuᵢ)nᵢᵀ)/ρᵢ² + Pᵢ(Σⱼ Gᵢⱼnⱼ Λⱼᵀ − Mᵢ)/ρᵢ ].
+fn head_stiffness(lcp: &Lcp, a: &ActiveNodes) -> Result<(Vec<Vector3<f64>>, Matrix3<f64>), ContactError> {
+    let m = a.set.len();
+    let (normals, distances_mm, lambda, displacement_mm) = (a.normals, a.distances_mm, a.lambda, a.displacement_mm);
+    let block = |r: usize, s: usize| &a.blocks[r * m + s];
+    let mut dforce_dcentre = vec![Vector3::zeros(); m];
+    let mut stiffness = Matrix3::zeros();
+    if m == 0 {
+        return Ok((dforce_dcentre, stiffness));
+    }
+    let p: Vec<Matrix3<f64>> = normals.iter().map(projector).collect();
+    let weighted_p: Vec<Matrix3<f64>> = (0..m).map(|s| p[s] * (lambda[s] / distances_mm[s])).collect();
+    let mmat: Vec<Matrix3<f64>> = (0..m).map(|r| (0..m).map(|s| block(r, s) * weighted_p[s]).sum()).collect();
+    let rhs = Mat::<f64>::from_fn(m, 3, |r, q| {
+        let h = (p[r] * displacement_mm[r]) / distances_mm[r] + mmat[r].transpose() * normals[r];
+        normals[r][q] + h[q]
+    });
+    let big_lambda = lcp.factor(a.set)?.solve(&rhs);
+    for r in 0..m {
+        dforce_dcentre[r] = Vector3::new(big_lambda[(r, 0)], big_lambda[(r, 1)], big_lambda[(r, 2)]);
+    }
+    let gn: Vec<Vector3<f64>> = (0..m * m).map(|rs| block(rs / m, rs % m) * normals[rs % m]).collect();
+    for r in 0..m {
+        let (n, u, rho, l) = (normals[r], displacement_mm[r], distances_mm[r], lambda[r]);
+        let pu = p[r] * u;
+        let du_dc: Matrix3<f64> =
+            (0..m).map(|s| gn[r * m + s] * dforce_dcentre[s].transpose()).sum::<Matrix3<f64>>() - mmat[r];
+        stiffness += a.tangents[r] * dforce_dcentre[r].transpose();
+        stiffness += (-p[r] / rho
+            + (p[r] * n.dot(&u) + n * pu.transpose() + pu * n.transpose()) / (rho * rho)
+            + p[r] * du_dc / rho)
+            * l;
+    }
+    Ok((dforce_dcentre, stiffness))
 }
 
 /// Candidates outside `set` that penetrate the head by more than `tolerance_mm` (gaps `g`).

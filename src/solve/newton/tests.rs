@@ -123,8 +123,10 @@ fn unconverged_run_is_retried_once_from_the_restart() {
     let s = solve(&mut p, Vector1::new(0.5), &NewtonSettings::default(), control).unwrap();
     assert!(s.record.converged && s.record.restarted, "{:?}", s.record);
     assert!((s.state[0] - 12.0).abs() < 1e-12);
-    // The retry's own history: a linear residual is solved by the first step.
-    assert_eq!(s.record.iterations, 1);
+    // The retry's own history: a linear residual is solved by the first step, and the second
+    // (of length 0) meets the increment test.
+    assert_eq!(s.record.iterations, 2);
+    assert_eq!(s.record.increment_history_mm[1], 0.0);
 }
 
 #[test]
