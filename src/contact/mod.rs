@@ -610,6 +610,28 @@ mod tests {
 
     const MATERIAL: Material = Material { young_modulus_mpa: 500.0, poisson_ratio: 0.4 };
 
+    /// An 8 × 8 × 3 mm block of 16 × 16 × 6 cells of the test material, factorised, with its
+    /// top as the articular surface.
+    struct Block {
+        body: ElasticBody,
+        surface: ArticularSurface,
+        store: ComplianceStore,
+    }
+
+    impl Block {
+        fn new() -> Self {
+            let mesh = box_mesh([16, 16, 6], [8.0, 8.0, 3.0]);
+            let body = ElasticBody::new(&mesh, &MATERIAL).unwrap();
+            let surface = ArticularSurface::new(&mesh);
+            let store = ComplianceStore::new(&surface);
+            Self { body, surface, store }
+        }
+
+        fn compliance(&self) -> SurfaceCompliance<'_> {
+            SurfaceCompliance::new(&self.body, &self.surface, &self.store)
+        }
+    }
+
     /// A sphere of radius 40 mm pressed 0.05 mm into the flat top of a block, off-centre so no
     /// symmetry hides an error in the lateral terms.
     fn pressed_state(compliance: &mut SurfaceCompliance, centre: Vector3<f64>) -> ContactState {
@@ -618,11 +640,9 @@ mod tests {
 
     #[test]
     fn contact_solution_is_complementary_and_penetration_free() {
-        let mesh = box_mesh([16, 16, 6], [8.0, 8.0, 3.0]);
-        let body = ElasticBody::new(&mesh, &MATERIAL).unwrap();
-        let surface = ArticularSurface::new(&mesh);
-        let store = ComplianceStore::new(&surface);
-        let mut compliance = SurfaceCompliance::new(&body, &surface, &store);
+        let block = Block::new();
+        let (body, surface) = (&block.body, &block.surface);
+        let mut compliance = block.compliance();
         let centre = Vector3::new(4.1, 3.9, 3.0 + 40.0 - 0.05);
         let state = pressed_state(&mut compliance, centre);
         assert!(state.active.len() > 5);
@@ -643,11 +663,8 @@ mod tests {
 
     #[test]
     fn head_force_and_stiffness_match_finite_differences_of_the_energy() {
-        let mesh = box_mesh([16, 16, 6], [8.0, 8.0, 3.0]);
-        let body = ElasticBody::new(&mesh, &MATERIAL).unwrap();
-        let surface = ArticularSurface::new(&mesh);
-        let store = ComplianceStore::new(&surface);
-        let mut compliance = SurfaceCompliance::new(&body, &surface, &store);
+        let block = Block::new();
+        let mut compliance = block.compliance();
         let centre = Vector3::new(4.1, 3.9, 3.0 + 40.0 - 0.05);
         let state = pressed_state(&mut compliance, centre);
         // Central differences with h = 1e-6 mm: small enough that no node changes status
@@ -670,5 +687,32 @@ mod tests {
             }
         }
         assert!((k - k.transpose()).norm() < 1e-8 * k.norm(), "stiffness not symmetric: {k}");
+    }
+
+    #[test]
+    fn force_and_stiffness_in_a_rotated_frame_match_finite_differences() {
+        let block = Block::new();
+        let mut compliance = block.compliance();
+        // Q: glenoid axes → another frame, a rotation about a skew axis; c′ = Q c in that frame.
+        let q = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8)), 0.7);
+        let centre = Vector3::new(4.1, 3.9, 3.0 + 40.0 - 0.05);
+        let state = pressed_state(&mut compliance, centre);
+        let (force, stiffness) = state.force_and_stiffness_in(&q);
+        assert!((force - q * state.force_on_head_n()).norm() < 1e-12 * force.norm());
+        // Central differences of F′(c′) = Q F_head(Qᵀ c′) along the axes of the rotated frame;
+        // h = 1e-6 mm and the tolerance 1e-5 as in the unrotated stiffness test above (no node
+        // changes status, checked).
+        let h = 1e-6;
+        for k in 0..3 {
+            let mut e = Vector3::zeros();
+            e[k] = h;
+            let plus = pressed_state(&mut compliance, centre + q.inverse() * e);
+            let minus = pressed_state(&mut compliance, centre - q.inverse() * e);
+            assert_eq!(plus.active, state.active);
+            assert_eq!(minus.active, state.active);
+            let fd = -(plus.force_and_stiffness_in(&q).0 - minus.force_and_stiffness_in(&q).0) / (2.0 * h);
+            let err = (fd - stiffness.column(k)).norm() / stiffness.norm();
+            assert!(err < 1e-5, "column {k}: K′ {:?} vs FD {fd:?} ({err:e})", stiffness.column(k));
+        }
     }
 }

@@ -1,6 +1,7 @@
 //! The abduction study: the arm swept through its elevation angles, each force-sharing
 //! method over the same poses, every pose solved by `solve::pose` from its neighbour's
-//! solution (continuation). Owns input checks that must pass before any solve (rhythm range,
+//! solution (continuation), retried once from the seating predictor if it does not converge
+//! (the driver's `Retry::OnceFromRestart`). Owns input checks that must pass before any solve (rhythm range,
 //! muscle names, EMG columns and coverage), the sweep loop, the status of each pose and the
 //! per-pose quantities reported.
 //!
