@@ -5,7 +5,7 @@
 
 use std::sync::atomic::AtomicBool;
 
-use nalgebra::{Matrix2, Vector1, Vector2, SMatrix, SVector};
+use nalgebra::{Matrix2, SMatrix, SVector, Vector1, Vector2};
 
 use super::*;
 
