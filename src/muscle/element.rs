@@ -9,7 +9,7 @@
 //!
 //! The second term is the geometric part (−(fᵢ/ℓ)(I − dᵢdᵢᵀ) on a straight free segment of
 //! length ℓ, the wrap Jacobians otherwise); the first carries how the tension changes with c,
-//! which the caller supplies (force sharing and passive tension).
+//! which the caller supplies (force sharing and passive tension). See docs/MODEL.md §6 and §9.
 
 use nalgebra::{Matrix3, Vector3};
 

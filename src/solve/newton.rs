@@ -25,7 +25,8 @@
 //!
 //! A run that did not converge may be retried once from a start the problem proposes
 //! ([`NewtonProblem::restart`]); the retry replaces the first run only if it converges.
-//! A stop flag is read before every iteration.
+//! A stop flag is read before every iteration. The model's statement of this method is
+//! docs/MODEL.md §9.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 

@@ -19,7 +19,8 @@
 //!   QP's KKT conditions with the active set held ([`sharing_data`](super::sharing_data)).
 //!   The sharing imposes the moment equation R f + q = 0, so only the force equation is left.
 //!
-//! [`solve_pose`] hands this problem to the Newton driver ([`super::newton`]).
+//! [`solve_pose`] hands this problem to the Newton driver ([`super::newton`]). The equations
+//! are those of docs/MODEL.md §9.
 
 use nalgebra::{Matrix3, Vector3};
 

@@ -1,6 +1,7 @@
 //! The force sharing as a part of one pose: its data built from the muscle states at the
 //! head centre c, the directions ∂(data)/∂c_k of its sensitivities, and the call that
-//! returns the active muscle forces f(c) with ∂f/∂c (`sharing` holds the QP itself).
+//! returns the active muscle forces f(c) with ∂f/∂c (`sharing` holds the QP itself; the
+//! method and its sensitivities: docs/MODEL.md §7, the cone: §8.1).
 //!
 //! The data at c: moment arms rᵢ(c), capacities F_max,i(c), lines of action dᵢ(c), and what
 //! is not shared, whose moment the muscles must balance and whose force the stability cone
