@@ -8,8 +8,11 @@
 //! See ARCHITECTURE.md for the codemap and the path one pose takes through the code.
 
 pub mod contact;
+pub mod exit_status;
 pub mod fe;
+pub mod file_write;
 pub mod geometry;
+pub mod input;
 pub mod mesh;
 pub mod muscle;
 pub mod output;

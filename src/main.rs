@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use glenosim::exit_status::ExitStatus;
 use glenosim::scenario::LoadedScenario;
 use glenosim::study;
 
@@ -69,17 +70,17 @@ fn main() -> ExitCode {
         Command::Check { scenario } => check(&scenario),
         Command::Mesh { scenario, output } => mesh(&scenario, &output),
     };
-    ExitCode::from(code as u8)
+    ExitCode::from(code)
 }
 
-fn load(path: &Path) -> Result<LoadedScenario, i32> {
+fn load(path: &Path) -> Result<LoadedScenario, ExitStatus> {
     LoadedScenario::from_file(path).map_err(|e| {
         eprintln!("error: {e}");
-        2
+        ExitStatus::BadInput
     })
 }
 
-fn check(path: &Path) -> i32 {
+fn check(path: &Path) -> ExitStatus {
     match load(path) {
         Ok(loaded) => {
             println!("# {}: valid. Resolved scenario, defaults included:", path.display());
@@ -90,12 +91,12 @@ fn check(path: &Path) -> i32 {
                     for v in &variants {
                         println!("#   {}: {}", v.id(), v.label());
                     }
-                    0
+                    ExitStatus::Success
                 }
-                Ok(_) => 0,
+                Ok(_) => ExitStatus::Success,
                 Err(e) => {
                     eprintln!("error: {e}");
-                    2
+                    ExitStatus::BadInput
                 }
             }
         }
@@ -103,7 +104,7 @@ fn check(path: &Path) -> i32 {
     }
 }
 
-fn mesh(path: &Path, output: &Path) -> i32 {
+fn mesh(path: &Path, output: &Path) -> ExitStatus {
     let loaded = match load(path) {
         Ok(l) => l,
         Err(code) => return code,
@@ -111,7 +112,7 @@ fn mesh(path: &Path, output: &Path) -> i32 {
     let generated = glenosim::mesh::generator::generate_cap(&study::cap_geometry(&loaded), &study::mesh_controls(&loaded))
         .and_then(|m| glenosim::mesh::quality::check(&m).map(|q| (m, q)));
     match generated {
-        Ok((m, q)) => match glenosim::mesh::gmsh::write_msh(&m, output) {
+        Ok((m, q)) => match glenosim::mesh::msh_writer::write_msh(&m, output) {
             Ok(()) => {
                 println!(
                     "wrote {}: {} nodes, {} tetrahedra, {} articular triangles, min dihedral {:.1}°",
@@ -121,16 +122,16 @@ fn mesh(path: &Path, output: &Path) -> i32 {
                     q.n_articular_faces,
                     q.min_dihedral_deg
                 );
-                0
+                ExitStatus::Success
             }
             Err(e) => {
                 eprintln!("error: {e}");
-                2
+                ExitStatus::BadInput
             }
         },
         Err(e) => {
             eprintln!("error: {}: {e}", path.display());
-            2
+            ExitStatus::BadInput
         }
     }
 }
@@ -145,7 +146,7 @@ fn parse_shard(text: &str) -> Result<(usize, usize), String> {
     Ok((i, n))
 }
 
-fn run(path: &Path, out: Option<PathBuf>, quiet: bool, jobs: usize, shard: Option<(usize, usize)>) -> i32 {
+fn run(path: &Path, out: Option<PathBuf>, quiet: bool, jobs: usize, shard: Option<(usize, usize)>) -> ExitStatus {
     let loaded = match load(path) {
         Ok(l) => l,
         Err(code) => return code,
@@ -159,7 +160,7 @@ fn run(path: &Path, out: Option<PathBuf>, quiet: bool, jobs: usize, shard: Optio
     }
     if shard.is_some() {
         eprintln!("error: --shard slices the variants of a study; {} has no [study]", path.display());
-        return 2;
+        return ExitStatus::BadInput;
     }
     if loaded.scenario.load.is_none() {
         return progress::with_pool(jobs, || run_abduction(path, &loaded, &out_dir, quiet));
@@ -168,7 +169,7 @@ fn run(path: &Path, out: Option<PathBuf>, quiet: bool, jobs: usize, shard: Optio
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
-            return e.exit_code();
+            return e.exit_status();
         }
     };
     match glenosim::output::write_contact_study(&out_dir, &result, loaded.scenario.output.vtu) {
@@ -196,22 +197,22 @@ fn run(path: &Path, out: Option<PathBuf>, quiet: bool, jobs: usize, shard: Optio
         }
         Err(e) => {
             eprintln!("error: cannot write results to {}: {e}", out_dir.display());
-            return 1;
+            return ExitStatus::Internal;
         }
     }
     if result.converged {
-        0
+        ExitStatus::Success
     } else {
         let h = &result.summary.solver.newton;
         eprintln!(
             "warning: the head equilibrium did not converge in {} iterations; residual history (N): {:?}",
             h.iterations, h.residual_history_n
         );
-        3
+        ExitStatus::Unfinished
     }
 }
 
-fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bool) -> i32 {
+fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bool) -> ExitStatus {
     let poses = study::abduction::setup(loaded).map(|s| s.poses.len() * loaded.scenario.sharing.methods.len()).unwrap_or(0);
     let bar = progress::bar(poses as u64, quiet);
     let on_pose = || bar.inc(1);
@@ -222,11 +223,11 @@ fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bo
         Ok(r) => r,
         Err(study::StudyError::Cancelled) => {
             eprintln!("stopped: nothing written (a sweep is written whole or not at all)");
-            return 130;
+            return ExitStatus::Stopped;
         }
         Err(e) => {
             eprintln!("error: {e}");
-            return e.exit_code();
+            return e.exit_status();
         }
     };
     let written = glenosim::output::write_abduction_outputs(
@@ -241,12 +242,12 @@ fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bo
         Ok(f) => f,
         Err(e) => {
             eprintln!("error: cannot write results to {}: {e}", out_dir.display());
-            return 1;
+            return ExitStatus::Internal;
         }
     };
     if !quiet {
         println!("{}: abduction study, {} poses × {} methods in {:.2} s", path.display(), result.poses.len() / result.methods.len().max(1), result.methods.len(), result.total_s);
-        for m in glenosim::output::method_summaries(&result) {
+        for m in glenosim::study::records::method_summaries(&result) {
             println!(
                 "  {:>6}: {}/{} converged; peak joint force {:.0} N ({:.2} BW) at {:.0}°; SI translation {:.3} to {:.3} mm",
                 m.method, m.converged, m.poses, m.peak_joint_force_n, m.peak_joint_force_bw, m.peak_joint_force_elevation_deg,
@@ -258,7 +259,7 @@ fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bo
     let bad: Vec<&glenosim::study::abduction::PoseResult> =
         result.poses.iter().filter(|p| p.status != glenosim::study::abduction::PoseStatus::Converged).collect();
     if bad.is_empty() {
-        0
+        ExitStatus::Success
     } else {
         for p in bad.iter().take(10) {
             eprintln!("warning: {} at {}°: {:?}: {}", p.method, p.elevation_deg, p.status, p.message.as_deref().unwrap_or(""));
@@ -266,26 +267,26 @@ fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bo
         if bad.len() > 10 {
             eprintln!("warning: … and {} more poses without a solution (see results.csv)", bad.len() - 10);
         }
-        3
+        ExitStatus::Unfinished
     }
 }
 
-fn merge(dirs: &[PathBuf], out: &Path) -> i32 {
+fn merge(dirs: &[PathBuf], out: &Path) -> ExitStatus {
     match glenosim::parametric::merge(dirs, out) {
         Ok(m) => {
-            use glenosim::output::study::VariantStatus;
+            use glenosim::study::records::VariantStatus;
             let (failed, unconverged) = (m.count(VariantStatus::Failed), m.count(VariantStatus::DoneWithUnconverged));
             println!("merged {} slices: {} variants of {} into {}", dirs.len(), m.variants.len(), m.scenario, out.display());
             if failed + unconverged > 0 {
                 eprintln!("warning: {failed} variant(s) failed, {unconverged} with unconverged poses (see study_summary.csv)");
-                3
+                ExitStatus::Unfinished
             } else {
-                0
+                ExitStatus::Success
             }
         }
         Err(e) => {
             eprintln!("error: {e}");
-            2
+            ExitStatus::BadInput
         }
     }
 }

@@ -8,8 +8,9 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::OnceLock;
 use std::time::Instant;
 
-use glenosim::output::study::{VariantRecord, VariantStatus};
+use glenosim::study::records::{VariantRecord, VariantStatus};
 use glenosim::parametric::{run_study, StudyControl, StudyPlan};
+use glenosim::exit_status::ExitStatus;
 use glenosim::scenario::LoadedScenario;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -21,7 +22,7 @@ pub fn stop_flag() -> &'static AtomicBool {
         let _ = ctrlc::set_handler(|| {
             if STOP.swap(true, Ordering::SeqCst) {
                 eprintln!("\nstopped at once (second Ctrl-C); files being written may be left as temporary files");
-                std::process::exit(130);
+                std::process::exit(ExitStatus::Stopped.code().into());
             }
             eprintln!("\nstopping at the next Newton iteration: unfinished variants are not written (Ctrl-C again to stop at once)");
         });
@@ -55,12 +56,12 @@ pub fn with_pool<T: Send>(jobs: usize, f: impl FnOnce() -> T + Send) -> T {
 /// `glenosim run` of a scenario with `[study]`: plans and checks every variant (exit 2 on
 /// bad input, nothing run), runs the selected ones, writes the study's files (a whole study)
 /// or its manifest (a shard, or a stopped study).
-pub fn run_parametric(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bool, jobs: usize, shard: Option<(usize, usize)>) -> i32 {
+pub fn run_parametric(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bool, jobs: usize, shard: Option<(usize, usize)>) -> ExitStatus {
     let plan = match StudyPlan::new(loaded) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: {e}");
-            return e.exit_code();
+            return e.exit_status();
         }
     };
     let selected = plan.shard(shard);
@@ -104,7 +105,7 @@ pub fn run_parametric(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quie
         Err(e) => {
             bar.finish_and_clear();
             eprintln!("error: {e}");
-            return e.exit_code();
+            return e.exit_status();
         }
     };
     bar.finish_and_clear();
@@ -116,7 +117,7 @@ pub fn run_parametric(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quie
             manifest.variants.len(),
             out_dir.join("variants").display()
         );
-        return 130;
+        return ExitStatus::Stopped;
     }
     let written = if shard.is_some() {
         glenosim::output::study::write_manifest(out_dir, &manifest).map(|()| vec!["study.json".to_string()])
@@ -127,7 +128,7 @@ pub fn run_parametric(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quie
         Ok(f) => f,
         Err(e) => {
             eprintln!("error: cannot write the study's files into {}: {e}", out_dir.display());
-            return 1;
+            return ExitStatus::Internal;
         }
     };
     if !quiet {
@@ -147,5 +148,5 @@ pub fn run_parametric(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quie
     for r in manifest.variants.iter().filter(|r| r.status == VariantStatus::Failed) {
         eprintln!("warning: variant {} ({}) failed: {}", r.id, r.label, r.message.as_deref().unwrap_or(""));
     }
-    if failed + unconverged > 0 { 3 } else { 0 }
+    if failed + unconverged > 0 { ExitStatus::Unfinished } else { ExitStatus::Success }
 }

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use glenosim::mesh::generator::{generate_cap, CapGeometry, MeshControls};
-use glenosim::mesh::gmsh::write_msh;
+use glenosim::mesh::msh_writer::write_msh;
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("glenosim-cli-{}-{name}", std::process::id()));
@@ -46,6 +46,21 @@ fn bad_scenarios_are_rejected_with_the_key_named() {
     assert_bad_input("head", &format!("[implant]\nhead_radius_mm = 32.0\n{LOAD}"), &["implant.head_radius_mm", "glenoid_radius_mm"]);
     assert_bad_input("nomesh", &format!("[implant]\nmesh = \"absent.msh\"\n{LOAD}"), &["implant.mesh", "absent.msh", "does not exist"]);
     assert_bad_input("type", &format!("[implant]\nthickness_mm = \"thick\"\n{LOAD}"), &["scenario.toml", "thickness_mm", "expected"]);
+}
+
+#[test]
+fn an_empty_scenario_file_is_refused_by_run_and_check() {
+    for (name, text) in [("empty", ""), ("blank", " \n\n\t\n"), ("comments", "# a scenario to fill in\n\n# [load]\n")] {
+        assert_bad_input(name, text, &["scenario.toml", "the scenario file is empty"]);
+    }
+    let dir = scratch("check-empty");
+    let scenario = dir.join("empty.toml");
+    std::fs::write(&scenario, "# nothing yet\n").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_glenosim")).arg("check").arg(&scenario).output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("empty.toml") && stderr.contains("the scenario file is empty"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn small_mesh() -> glenosim::mesh::GlenoidMesh {

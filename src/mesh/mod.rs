@@ -1,7 +1,8 @@
 //! The glenoid implant mesh: linear tetrahedra in the glenoid frame (mm).
 //!
 //! Owns the mesh data type shared by everything downstream, the generator of the generic
-//! implant (`generator`), the Gmsh MSH 4.1 reader and writer (`gmsh`) and the quality checks
+//! implant (`generator`), the Gmsh MSH 4.1 writer (`msh_writer`; the readers of user files are
+//! in `input::gmsh`) and the quality checks
 //! (`quality`). Knows nothing of loads, contact or solving.
 //!
 //! Glenoid frame: origin at the centre of the articular surface, z its outward normal there
@@ -46,7 +47,7 @@ fn unique_nodes(faces: &[[usize; 3]]) -> Vec<usize> {
 
 pub mod error;
 pub mod generator;
-pub mod gmsh;
+pub mod msh_writer;
 pub mod quality;
 
 pub use error::MeshError;

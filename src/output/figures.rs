@@ -32,7 +32,7 @@ use plotters::style::{register_font, FontStyle};
 use crate::contact::ArticularSurface;
 use crate::study::abduction::{AbductionResult, PoseResult, PoseStatus};
 
-use super::write_atomic;
+use crate::file_write::write_atomic;
 
 /// The font family every text of the figures uses (registered from the bundled font).
 const FONT: &str = "sans-serif";

@@ -3,13 +3,15 @@
 //! report (`report`). Every file is written whole or not at all: to a temporary name in the
 //! same directory, then renamed.
 
-use std::io::Write;
 use std::path::Path;
 
+pub use crate::file_write::write_atomic;
 use crate::scenario::OutputSpec;
-use crate::study::abduction::{AbductionResult, PoseResult, PoseStatus};
+use crate::study::abduction::{AbductionResult, PoseResult};
+use crate::study::records::method_summaries;
 use crate::study::{ContactStudyResult, PreparedImplant};
 
+pub mod escape;
 pub mod figures;
 pub mod paraview;
 pub mod report;
@@ -17,12 +19,6 @@ pub mod study;
 pub mod study_figures;
 pub mod study_sweeps;
 pub mod vtu;
-
-/// Writes `bytes` to `path` atomically (temporary file in the same directory, then rename);
-/// the mechanism is `mesh::gmsh::write_atomically`, shared with the mesh and VTK writers.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    crate::mesh::gmsh::write_atomically(path, |out| out.write_all(bytes))
-}
 
 /// Writes `summary.json` and (if asked) `pressure.vtu` of a contact study into `dir`.
 pub fn write_contact_study(dir: &Path, result: &ContactStudyResult, with_vtu: bool) -> std::io::Result<Vec<String>> {
@@ -45,91 +41,6 @@ pub fn write_contact_study(dir: &Path, result: &ContactStudyResult, with_vtu: bo
         written.push("pressure.vtu".to_string());
     }
     Ok(written)
-}
-
-/// Per-method summary of an abduction study.
-#[derive(Debug, serde::Serialize)]
-pub struct MethodSummary {
-    pub method: String,
-    pub poses: usize,
-    pub converged: usize,
-    pub not_converged: usize,
-    pub infeasible: usize,
-    pub failed: usize,
-    pub peak_joint_force_n: f64,
-    pub peak_joint_force_bw: f64,
-    pub peak_joint_force_elevation_deg: f64,
-    /// [min, max] over converged poses, glenoid frame, mm.
-    pub translation_ap_range_mm: [f64; 2],
-    pub translation_si_range_mm: [f64; 2],
-    pub peak_pressure_mpa: f64,
-    pub peak_pressure_elevation_deg: f64,
-    /// The converged pose nearest 90° elevation.
-    pub at_90_deg: Option<ContactAt>,
-    /// Units driven by EMG in this method (empty for "stress").
-    pub emg_driven: Vec<String>,
-}
-
-#[derive(Debug, serde::Serialize)]
-pub struct ContactAt {
-    pub elevation_deg: f64,
-    pub joint_force_n: f64,
-    pub contact_area_mm2: f64,
-    pub peak_pressure_mpa: f64,
-    pub head_translation_mm: [f64; 3],
-}
-
-/// The per-method summaries of an abduction study.
-pub fn method_summaries(result: &AbductionResult) -> Vec<MethodSummary> {
-    result
-        .methods
-        .iter()
-        .map(|&method| {
-            let all: Vec<&PoseResult> = result.poses.iter().filter(|p| p.method == method).collect();
-            let ok: Vec<&&PoseResult> = all.iter().filter(|p| p.status == PoseStatus::Converged).collect();
-            let count = |s: PoseStatus| all.iter().filter(|p| p.status == s).count();
-            let argmax = |f: &dyn Fn(&PoseResult) -> f64| {
-                ok.iter().map(|p| (f(p), p.elevation_deg)).fold((f64::NAN, f64::NAN), |a, b| if a.0.is_nan() || b.0 > a.0 { b } else { a })
-            };
-            let range = |k: usize| {
-                ok.iter().map(|p| p.head_translation_mm[k]).fold([f64::INFINITY, f64::NEG_INFINITY], |r, v| [r[0].min(v), r[1].max(v)])
-            };
-            let (peak_force, peak_force_at) = argmax(&|p| p.joint_force_n);
-            let (peak_pressure, peak_pressure_at) = argmax(&|p| p.peak_pressure_mpa);
-            let at_90 = ok
-                .iter()
-                .min_by(|a, b| (a.elevation_deg - 90.0).abs().total_cmp(&(b.elevation_deg - 90.0).abs()))
-                .map(|p| ContactAt {
-                    elevation_deg: p.elevation_deg,
-                    joint_force_n: p.joint_force_n,
-                    contact_area_mm2: p.contact_area_mm2,
-                    peak_pressure_mpa: p.peak_pressure_mpa,
-                    head_translation_mm: p.head_translation_mm,
-                });
-            let emg_driven = all
-                .iter()
-                .find(|p| !p.muscles.is_empty())
-                .map(|p| p.muscles.iter().filter(|m| m.emg_driven).map(|m| m.name.clone()).collect())
-                .unwrap_or_default();
-            MethodSummary {
-                method: method.to_string(),
-                poses: all.len(),
-                converged: count(PoseStatus::Converged),
-                not_converged: count(PoseStatus::NotConverged),
-                infeasible: count(PoseStatus::Infeasible),
-                failed: count(PoseStatus::Failed),
-                peak_joint_force_n: peak_force,
-                peak_joint_force_bw: peak_force / result.body_weight_n,
-                peak_joint_force_elevation_deg: peak_force_at,
-                translation_ap_range_mm: range(0),
-                translation_si_range_mm: range(1),
-                peak_pressure_mpa: peak_pressure,
-                peak_pressure_elevation_deg: peak_pressure_at,
-                at_90_deg: at_90,
-                emg_driven,
-            }
-        })
-        .collect()
 }
 
 /// `results.csv`: one row per pose and method.

@@ -20,12 +20,13 @@ use std::path::Path;
 
 use nalgebra::Vector3;
 
+use super::escape::escape_markup;
 use crate::contact::ArticularSurface;
 use crate::mesh::GlenoidMesh;
 use crate::study::abduction::{AbductionResult, PoseResult, PoseStatus};
 
 use super::vtu::{write_vtp_polylines, write_vtu, CellField, PointField};
-use super::write_atomic;
+use crate::file_write::write_atomic;
 
 /// Writes the series of every method into `dir` (normally `<out>/paraview`, created if
 /// needed). `displacement_mm` gives a converged pose's displacement of every mesh node in
@@ -121,14 +122,10 @@ fn pvd(entries: &[(f64, String)], skipped: &[String]) -> String {
     }
     xml.push_str("  <Collection>\n");
     for (t, file) in entries {
-        let _ = writeln!(xml, "    <DataSet timestep=\"{t}\" group=\"\" part=\"0\" file=\"{}\"/>", escape_attr(file));
+        let _ = writeln!(xml, "    <DataSet timestep=\"{t}\" group=\"\" part=\"0\" file=\"{}\"/>", escape_markup(file));
     }
     xml.push_str("  </Collection>\n</VTKFile>\n");
     xml
-}
-
-fn escape_attr(s: &str) -> String {
-    s.replace('&', "&amp;").replace('"', "&quot;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
 #[cfg(test)]

@@ -14,9 +14,11 @@ use std::path::Path;
 
 use crate::study::abduction::{AbductionResult, PoseStatus};
 
+use super::escape::escape_markup;
 use super::figures::Figure;
-use super::study::{StudyManifest, VariantStatus};
-use super::{method_summaries, write_atomic};
+use crate::study::records::{StudyManifest, VariantStatus};
+use crate::file_write::write_atomic;
+use crate::study::records::method_summaries;
 
 const STYLE: &str = "body{font-family:'DejaVu Sans',Helvetica,Arial,sans-serif;margin:2em auto;max-width:1500px;padding:0 1em;color:#222;line-height:1.4}\
 h1{font-size:1.6em}h2{font-size:1.25em;border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}\
@@ -49,11 +51,11 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
         h,
         "<p>{n_poses} poses × {} method(s) ({}); {status}. Body weight {:.1} N. Mesh: {} nodes, {} tetrahedra ({}). Total time {:.1} s (sweep {:.1} s, {} compliance solves).</p>",
         result.methods.len(),
-        esc(&result.methods.join(", ")),
+        escape_markup(&result.methods.join(", ")),
         result.body_weight_n,
         result.mesh.nodes,
         result.mesh.tets,
-        esc(&result.mesh.source),
+        escape_markup(&result.mesh.source),
         result.total_s,
         result.sweep_s,
         result.compliance_solves
@@ -69,7 +71,7 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
         let _ = writeln!(
             h,
             "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}<td>{}</td></tr>",
-            esc(&m.method),
+            escape_markup(&m.method),
             m.poses,
             m.converged,
             m.not_converged,
@@ -92,7 +94,7 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
         let _ = writeln!(
             h,
             "<p>In the EMG method these units follow their measured activations; the others are shared by the stress criterion (or excluded) as the scenario says:</p>\n<ul>{}</ul>",
-            result.emg_units.iter().map(|u| format!("<li>{}</li>", esc(u))).collect::<String>()
+            result.emg_units.iter().map(|u| format!("<li>{}</li>", escape_markup(u))).collect::<String>()
         );
     }
 
@@ -108,17 +110,17 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
             let _ = writeln!(
                 h,
                 "<tr><td class=\"l\">{}</td><td>{}</td><td class=\"l\">{}</td><td>{}</td><td class=\"msg\">{}</td></tr>",
-                esc(p.method),
+                escape_markup(p.method),
                 p.elevation_deg,
-                esc(&status),
+                escape_markup(&status),
                 p.record.iterations,
-                esc(p.message.as_deref().unwrap_or(""))
+                escape_markup(p.message.as_deref().unwrap_or(""))
             );
         }
         h.push_str("</table>\n");
     }
 
-    let _ = writeln!(h, "<h2>Scenario</h2>\n<p>{}, resolved (every default included):</p>\n<pre>{}</pre>", esc(scenario_name), esc(scenario_toml));
+    let _ = writeln!(h, "<h2>Scenario</h2>\n<p>{}, resolved (every default included):</p>\n<pre>{}</pre>", escape_markup(scenario_name), escape_markup(scenario_toml));
     h.push_str("</body>\n</html>\n");
     h
 }
@@ -141,24 +143,24 @@ pub fn study_report_html(manifest: &StudyManifest, scenario_text: &str, figures:
         let bad = |n: usize, what: &str| if n == 0 { format!("{n} {what}") } else { format!("<span class=\"bad\">{n} {what}</span>") };
         format!("{}, {}", bad(failed.len(), "failed"), bad(unconverged, "with poses without a converged solution"))
     };
-    let keys = manifest.keys.iter().map(|k| format!("<code>{}</code>", esc(k))).collect::<Vec<_>>().join(", ");
-    let _ = writeln!(h, "<p>{held}, varying {keys}; {status}. Plan fingerprint {}.</p>", esc(&manifest.fingerprint));
+    let keys = manifest.keys.iter().map(|k| format!("<code>{}</code>", escape_markup(k))).collect::<Vec<_>>().join(", ");
+    let _ = writeln!(h, "<p>{held}, varying {keys}; {status}. Plan fingerprint {}.</p>", escape_markup(&manifest.fingerprint));
 
     h.push_str("<h2>Summary per variant and method</h2>\n<p>Over each variant's converged poses; glenoid frame for translations (SI + superior, AP + anterior). Each variant links to its own report.</p>\n<table>\n<tr><th class=\"l\">variant</th>");
     for k in &manifest.keys {
-        let _ = write!(h, "<th class=\"l\">{}</th>", esc(k));
+        let _ = write!(h, "<th class=\"l\">{}</th>", escape_markup(k));
     }
     h.push_str("<th class=\"l\">method</th><th>converged / poses</th><th>peak joint force (N)</th><th>peak (BW)</th><th>at (°)</th><th>SI range (mm)</th><th>AP range (mm)</th><th>peak pressure (MPa)</th><th>at (°)</th><th>area at ≈90° (mm²)</th><th>at (°)</th></tr>\n");
     for v in &manifest.variants {
         let span = v.methods.len().max(1);
         let id = if v.status == VariantStatus::Failed {
-            esc(&v.id)
+            escape_markup(&v.id)
         } else {
-            format!("<a href=\"variants/{0}/report.html\">{0}</a>", esc(&v.id))
+            format!("<a href=\"variants/{0}/report.html\">{0}</a>", escape_markup(&v.id))
         };
         let _ = write!(h, "<tr><td class=\"l\" rowspan=\"{span}\">{id}</td>");
         for (_, value) in &v.values {
-            let _ = write!(h, "<td class=\"l\" rowspan=\"{span}\">{}</td>", esc(&crate::scenario::study::value_text(value)));
+            let _ = write!(h, "<td class=\"l\" rowspan=\"{span}\">{}</td>", escape_markup(&crate::scenario::study::value_text(value)));
         }
         if v.methods.is_empty() {
             let what = if v.status == VariantStatus::Failed { "failed (below)" } else { "no method was solved" };
@@ -172,15 +174,15 @@ pub fn study_report_html(manifest: &StudyManifest, scenario_text: &str, figures:
             let _ = writeln!(
                 h,
                 "<td class=\"l\">{}</td><td{}>{converged}</td>{}<td>{}</td><td>{}</td></tr>",
-                esc(&m.method),
+                escape_markup(&m.method),
                 if m.converged < m.poses { " class=\"bad\"" } else { "" },
                 peak_cells(
                     [m.peak_joint_force_n, m.peak_joint_force_bw, m.peak_joint_force_elevation_deg],
                     [m.translation_si_range_mm, m.translation_ap_range_mm],
                     [m.peak_pressure_mpa, m.peak_pressure_elevation_deg]
                 ),
-                num(m.contact_area_90_mm2, 1),
-                num(m.elevation_90_deg, 1)
+                num(m.contact_area_90_mm2(), 1),
+                num(m.elevation_90_deg(), 1)
             );
         }
     }
@@ -195,9 +197,9 @@ pub fn study_report_html(manifest: &StudyManifest, scenario_text: &str, figures:
             let _ = writeln!(
                 h,
                 "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"msg\">{}</td></tr>",
-                esc(&v.id),
-                esc(&v.label),
-                esc(v.message.as_deref().unwrap_or(""))
+                escape_markup(&v.id),
+                escape_markup(&v.label),
+                escape_markup(v.message.as_deref().unwrap_or(""))
             );
         }
         h.push_str("</table>\n");
@@ -205,15 +207,15 @@ pub fn study_report_html(manifest: &StudyManifest, scenario_text: &str, figures:
 
     figures_section(&mut h, figures);
 
-    let _ = writeln!(h, "<h2>Study file</h2>\n<p>{}, as given:</p>\n<pre>{}</pre>", esc(&manifest.scenario), esc(scenario_text));
+    let _ = writeln!(h, "<h2>Study file</h2>\n<p>{}, as given:</p>\n<pre>{}</pre>", escape_markup(&manifest.scenario), escape_markup(scenario_text));
     h.push_str("</body>\n</html>\n");
     h
 }
 
 /// The page's head (style inline) and its title as heading.
 fn open_page(h: &mut String, title: &str) {
-    let _ = write!(h, "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n", esc(title));
-    let _ = writeln!(h, "<h1>{}</h1>", esc(title));
+    let _ = write!(h, "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n", escape_markup(title));
+    let _ = writeln!(h, "<h1>{}</h1>", escape_markup(title));
 }
 
 /// The figures, inlined as SVG, each with its title and caption.
@@ -223,7 +225,7 @@ fn figures_section(h: &mut String, figures: &[Figure]) {
         h.push_str("<p>No figures.</p>\n");
     }
     for f in figures {
-        let _ = writeln!(h, "<figure id=\"{}\">\n{}\n<figcaption><b>{}.</b> {}</figcaption>\n</figure>", esc(&f.stem), inline_svg(&f.svg), esc(&f.title), esc(&f.caption));
+        let _ = writeln!(h, "<figure id=\"{}\">\n{}\n<figcaption><b>{}.</b> {}</figcaption>\n</figure>", escape_markup(&f.stem), inline_svg(&f.svg), escape_markup(&f.title), escape_markup(&f.caption));
     }
 }
 
@@ -253,22 +255,6 @@ fn peak_cells(force: [f64; 3], ranges: [[f64; 2]; 2], pressure: [f64; 2]) -> Str
 
 fn range(r: [f64; 2]) -> String {
     if r[0].is_finite() && r[1].is_finite() { format!("{:.3} to {:.3}", r[0], r[1]) } else { "—".into() }
-}
-
-/// Escapes text for HTML element content and attribute values.
-fn esc(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&#39;"),
-            c => out.push(c),
-        }
-    }
-    out
 }
 
 #[cfg(test)]

@@ -2,12 +2,12 @@
 //! so that an unsharded run and `glenosim merge` of its shards write the same bytes:
 //!
 //! - `variants/<id>/`: each variant's abduction-study files, its resolved `scenario.toml` and
-//!   `variant.json` (a [`VariantRecord`]: values, status, per-method summary);
+//!   `variant.json` (a `study::records::VariantRecord`: values, status, per-method summary);
 //! - `study.csv`: one row per variant, method and pose: the variant, its varied values, then
 //!   the columns of the variant's `results.csv` (a removed muscle's column is empty);
 //! - `study_summary.csv`: one row per variant and method: peak joint force and its angle,
 //!   SI and AP translation range, peak pressure and its angle, contact area at 90°;
-//! - `study.json`: the manifest ([`StudyManifest`]: fingerprint, keys, every variant's record);
+//! - `study.json`: the manifest (`study::records::StudyManifest`: fingerprint, keys, every variant's record);
 //! - `figures/summary_<key>.svg|png`: each summary quantity against each varied key
 //!   (`study_figures`); `figures/sweeps.svg|png`: every variant over the abduction
 //!   (`study_sweeps`); and `report.html` with the summary table and those figures.
@@ -16,109 +16,8 @@ use std::collections::HashMap;
 use std::io;
 use std::path::Path;
 
-use serde::{Deserialize, Deserializer, Serialize};
-
-use super::write_atomic;
-
-/// A summary number that may be missing (no converged pose): written as `null`, read back as NaN.
-fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
-}
-
-fn nan_pair_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
-    let pair = Option::<[Option<f64>; 2]>::deserialize(d)?.unwrap_or([None, None]);
-    Ok([pair[0].unwrap_or(f64::NAN), pair[1].unwrap_or(f64::NAN)])
-}
-
-/// Per variant and method: the quantities a study compares.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct MethodRow {
-    pub method: String,
-    pub poses: usize,
-    pub converged: usize,
-    #[serde(deserialize_with = "nan_if_null")]
-    pub peak_joint_force_n: f64,
-    #[serde(deserialize_with = "nan_if_null")]
-    pub peak_joint_force_bw: f64,
-    #[serde(deserialize_with = "nan_if_null")]
-    pub peak_joint_force_elevation_deg: f64,
-    /// [min, max] over converged poses, glenoid frame, mm.
-    #[serde(deserialize_with = "nan_pair_if_null")]
-    pub translation_si_range_mm: [f64; 2],
-    #[serde(deserialize_with = "nan_pair_if_null")]
-    pub translation_ap_range_mm: [f64; 2],
-    #[serde(deserialize_with = "nan_if_null")]
-    pub peak_pressure_mpa: f64,
-    #[serde(deserialize_with = "nan_if_null")]
-    pub peak_pressure_elevation_deg: f64,
-    /// Contact area at the converged pose nearest 90° (mm²), and that pose's elevation.
-    #[serde(deserialize_with = "nan_if_null")]
-    pub contact_area_90_mm2: f64,
-    #[serde(deserialize_with = "nan_if_null")]
-    pub elevation_90_deg: f64,
-}
-
-/// How a variant ended.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum VariantStatus {
-    /// Every pose converged.
-    Done,
-    /// The sweep finished but some poses have no converged solution (see its results).
-    DoneWithUnconverged,
-    /// The variant could not be run (message given); the other variants are unaffected.
-    Failed,
-}
-
-/// One variant of a study: `variants/<id>/variant.json`.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct VariantRecord {
-    /// `v001`, …
-    pub id: String,
-    /// 0-based position in the study's product of values.
-    pub index: usize,
-    /// `glenoid_radius_mm = 27, remove = [supraspinatus]`.
-    pub label: String,
-    /// (dotted key, value) of every varied key, in the study's order.
-    pub values: Vec<(String, toml::Value)>,
-    pub status: VariantStatus,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub message: Option<String>,
-    /// Empty when the variant failed.
-    pub methods: Vec<MethodRow>,
-    /// Wall time of the variant, s (a timing field: differs between runs).
-    pub wall_s: f64,
-}
-
-/// `study.json`: what a (sharded or whole) study run holds.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct StudyManifest {
-    /// The study file, as given on the command line.
-    pub scenario: String,
-    /// `scenario::study::fingerprint` of the whole plan: equal for every shard of one study.
-    pub fingerprint: String,
-    /// The varied keys, in order.
-    pub keys: Vec<String>,
-    /// Variants in the whole study.
-    pub variants_total: usize,
-    /// `[I, N]` for the I-th of N shards (1-based); absent for a whole study.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub shard: Option<[usize; 2]>,
-    /// The study file's text (shown in the report) and its `[output]` switches for the
-    /// study's figures and report: what `merge` needs to write the same files.
-    pub scenario_text: String,
-    pub figures: bool,
-    pub report: bool,
-    /// The records of the variants this run holds, by index.
-    pub variants: Vec<VariantRecord>,
-}
-
-impl StudyManifest {
-    /// How many of the variants held here ended with `status`.
-    pub fn count(&self, status: VariantStatus) -> usize {
-        self.variants.iter().filter(|v| v.status == status).count()
-    }
-}
+use crate::file_write::write_atomic;
+use crate::study::records::{StudyManifest, VariantRecord, VariantStatus};
 
 /// `study.csv` from the variants' `results.csv` files under `dir/variants/`.
 pub fn study_csv(dir: &Path, manifest: &StudyManifest) -> io::Result<Vec<u8>> {
@@ -199,8 +98,8 @@ pub fn summary_csv(manifest: &StudyManifest) -> io::Result<Vec<u8>> {
                     m.translation_ap_range_mm[1],
                     m.peak_pressure_mpa,
                     m.peak_pressure_elevation_deg,
-                    m.contact_area_90_mm2,
-                    m.elevation_90_deg,
+                    m.contact_area_90_mm2(),
+                    m.elevation_90_deg(),
                 ]
                 .map(number),
             );
@@ -245,8 +144,8 @@ pub fn write_study_outputs(dir: &Path, manifest: &StudyManifest) -> io::Result<V
     write_manifest(dir, manifest)?;
     written.push("study.json".to_string());
     let rendered = if figures || report {
-        let mut drawn = super::study_figures::render(manifest)?;
-        drawn.extend(super::study_sweeps::render(manifest, &super::study_sweeps::sweep_rows(&study)?)?);
+        let mut drawn = crate::output::study_figures::render(manifest)?;
+        drawn.extend(crate::output::study_sweeps::render(manifest, &crate::output::study_sweeps::sweep_rows(&study)?)?);
         drawn
     } else {
         Vec::new()
@@ -262,30 +161,9 @@ pub fn write_study_outputs(dir: &Path, manifest: &StudyManifest) -> io::Result<V
     }
     if report {
         let figs: Vec<_> = rendered.iter().map(|f| f.figure.clone()).collect();
-        let html = super::report::study_report_html(manifest, &manifest.scenario_text, &figs);
+        let html = crate::output::report::study_report_html(manifest, &manifest.scenario_text, &figs);
         write_atomic(&dir.join("report.html"), html.as_bytes())?;
         written.push("report.html".to_string());
     }
     Ok(written)
-}
-
-/// The summary rows of a finished abduction study, one per method.
-pub fn method_rows(result: &crate::study::abduction::AbductionResult) -> Vec<MethodRow> {
-    super::method_summaries(result)
-        .into_iter()
-        .map(|m| MethodRow {
-            method: m.method,
-            poses: m.poses,
-            converged: m.converged,
-            peak_joint_force_n: m.peak_joint_force_n,
-            peak_joint_force_bw: m.peak_joint_force_bw,
-            peak_joint_force_elevation_deg: m.peak_joint_force_elevation_deg,
-            translation_si_range_mm: m.translation_si_range_mm,
-            translation_ap_range_mm: m.translation_ap_range_mm,
-            peak_pressure_mpa: m.peak_pressure_mpa,
-            peak_pressure_elevation_deg: m.peak_pressure_elevation_deg,
-            contact_area_90_mm2: m.at_90_deg.as_ref().map_or(f64::NAN, |a| a.contact_area_mm2),
-            elevation_90_deg: m.at_90_deg.as_ref().map_or(f64::NAN, |a| a.elevation_deg),
-        })
-        .collect()
 }

@@ -12,7 +12,7 @@ use std::io;
 use crate::scenario::study::{short_key, value_text};
 
 use super::figures::{finite_range, line_width, Figure, Line, LineFigure, Panel, Plot, XAxis, COLOURS};
-use super::study::{MethodRow, StudyManifest, VariantRecord, VariantStatus};
+use crate::study::records::{MethodSummary, StudyManifest, VariantRecord, VariantStatus};
 
 /// A figure drawn as SVG (in `figure`) and PNG bytes.
 pub struct RenderedFigure {
@@ -45,7 +45,7 @@ pub(super) struct Quantity<T> {
     pub(super) value: fn(&T) -> f64,
 }
 
-const QUANTITIES: [Quantity<MethodRow>; 8] = [
+const QUANTITIES: [Quantity<MethodSummary>; 8] = [
     Quantity { title: "peak joint force", y_desc: "% body weight", from_zero: true, min_span: 1.0, value: |m| m.peak_joint_force_bw * 100.0 },
     Quantity { title: "elevation of the peak joint force", y_desc: "arm elevation (°)", from_zero: false, min_span: 4.0, value: |m| m.peak_joint_force_elevation_deg },
     Quantity { title: "SI translation, maximum", y_desc: "SI (mm, + superior)", from_zero: false, min_span: 0.1, value: |m| m.translation_si_range_mm[1] },
@@ -53,7 +53,7 @@ const QUANTITIES: [Quantity<MethodRow>; 8] = [
     Quantity { title: "AP translation, maximum", y_desc: "AP (mm, + anterior)", from_zero: false, min_span: 0.1, value: |m| m.translation_ap_range_mm[1] },
     Quantity { title: "AP translation, minimum", y_desc: "AP (mm, + anterior)", from_zero: false, min_span: 0.1, value: |m| m.translation_ap_range_mm[0] },
     Quantity { title: "peak contact pressure", y_desc: "pressure (MPa)", from_zero: true, min_span: 0.5, value: |m| m.peak_pressure_mpa },
-    Quantity { title: "contact area at ≈90° elevation", y_desc: "contact area (mm²)", from_zero: true, min_span: 2.0, value: |m| m.contact_area_90_mm2 },
+    Quantity { title: "contact area at ≈90° elevation", y_desc: "contact area (mm²)", from_zero: true, min_span: 2.0, value: |m| m.contact_area_90_mm2() },
 ];
 
 /// The smallest text of the figures (size 15 × 1.25) is about 15 px high.
@@ -168,7 +168,7 @@ fn series_of<'a>(manifest: &'a StudyManifest, key: &str) -> Vec<Series<'a>> {
 
 /// The points (position of the key's value, quantity) of one series, in axis order, broken
 /// where a variant failed, is not in this run or has no value.
-fn segments(manifest: &StudyManifest, key: &str, axis: (&[toml::Value], &[f64]), series: &Series, q: &Quantity<MethodRow>) -> Vec<Vec<(f64, f64)>> {
+fn segments(manifest: &StudyManifest, key: &str, axis: (&[toml::Value], &[f64]), series: &Series, q: &Quantity<MethodSummary>) -> Vec<Vec<(f64, f64)>> {
     let (values, positions) = axis;
     let mut order: Vec<usize> = (0..values.len()).collect();
     order.sort_by(|&a, &b| positions[a].total_cmp(&positions[b]));
@@ -322,15 +322,18 @@ fn summary_figure(manifest: &StudyManifest, key: &str, left_out: &LeftOut) -> (F
 /// no peak pressure (NaN) and `v003` had unconverged poses.
 #[cfg(test)]
 pub(crate) mod test_data {
-    use crate::output::study::{MethodRow, StudyManifest, VariantRecord, VariantStatus};
+    use crate::study::records::{ContactAt, MethodSummary, StudyManifest, VariantRecord, VariantStatus};
 
-    fn row(method: &str, radius: f64, removed: bool) -> MethodRow {
+    fn row(method: &str, radius: f64, removed: bool) -> MethodSummary {
         let r = radius - 30.0;
         let e = if method == "emg" { 1.0 } else { 0.0 };
-        MethodRow {
+        MethodSummary {
             method: method.into(),
             poses: 6,
             converged: 6,
+            not_converged: 0,
+            infeasible: 0,
+            failed: 0,
             peak_joint_force_n: 520.0 + 6.0 * r + 25.0 * e + if removed { 60.0 } else { 0.0 },
             peak_joint_force_bw: (520.0 + 6.0 * r + 25.0 * e + if removed { 60.0 } else { 0.0 }) / 735.0,
             peak_joint_force_elevation_deg: 90.0 + if removed { 30.0 } else { 0.0 },
@@ -338,8 +341,14 @@ pub(crate) mod test_data {
             translation_ap_range_mm: [-0.3 + 0.01 * r - 0.1 * e, 0.35 - 0.02 * r],
             peak_pressure_mpa: 9.0 - 0.4 * r + e,
             peak_pressure_elevation_deg: 90.0,
-            contact_area_90_mm2: 60.0 + 4.0 * r - 3.0 * e,
-            elevation_90_deg: 90.0,
+            at_90_deg: Some(ContactAt {
+                elevation_deg: 90.0,
+                joint_force_n: 500.0 + 6.0 * r,
+                contact_area_mm2: 60.0 + 4.0 * r - 3.0 * e,
+                peak_pressure_mpa: 9.0 - 0.4 * r + e,
+                head_translation_mm: [0.1, 0.2, -0.05],
+            }),
+            emg_driven: Vec::new(),
         }
     }
 
@@ -364,6 +373,7 @@ pub(crate) mod test_data {
                     }
                     "v003" => {
                         methods[1].converged = 5;
+                        methods[1].not_converged = 1;
                         (VariantStatus::DoneWithUnconverged, None)
                     }
                     "v004" => {
@@ -406,7 +416,7 @@ mod tests {
         let series = series_of(&m, key);
         let labels: Vec<String> = series.iter().map(Series::label).collect();
         assert_eq!(labels, ["stress · remove = []", "emg · remove = []", "stress · remove = [supraspinatus]", "emg · remove = [supraspinatus]"]);
-        let xs = |s: &Series, q: &Quantity<MethodRow>| segments(&m, key, (&values, &positions), s, q).iter().map(|s| s.iter().map(|p| p.0).collect()).collect::<Vec<Vec<f64>>>();
+        let xs = |s: &Series, q: &Quantity<MethodSummary>| segments(&m, key, (&values, &positions), s, q).iter().map(|s| s.iter().map(|p| p.0).collect()).collect::<Vec<Vec<f64>>>();
         // v005 (33.5, none) failed; v004 (30, supraspinatus) has no stress peak pressure.
         assert_eq!(xs(&series[0], &QUANTITIES[0]), [vec![27.0, 30.0]]);
         assert_eq!(xs(&series[2], &QUANTITIES[6]), [vec![27.0], vec![33.5]]);

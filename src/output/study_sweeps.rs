@@ -8,7 +8,7 @@
 use std::io;
 
 use super::figures::{finite_range, line_width, Figure, Line, LineFigure, Panel, Plot, XAxis, COLOURS};
-use super::study::{StudyManifest, VariantStatus};
+use crate::study::records::{StudyManifest, VariantStatus};
 use super::study_figures::{Quantity, RenderedFigure};
 
 /// What a sweep figure needs of one row of `study.csv`.

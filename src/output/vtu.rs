@@ -14,7 +14,8 @@ use std::fmt::Write as _;
 use std::io::{self, Write};
 use std::path::Path;
 
-use crate::mesh::gmsh::{format_f64, write_atomically};
+use super::escape::escape_markup;
+use crate::file_write::{format_f64, write_atomically};
 
 /// VTK cell type of a linear tetrahedron.
 const VTK_TETRA: u8 = 10;
@@ -203,27 +204,11 @@ fn check_fields(kind: &str, fields: &[(&str, usize, &[f64])], n_entries: usize) 
     Ok(())
 }
 
-/// Escapes the five XML special characters of an attribute value.
-fn xml_escape(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c => out.push(c),
-        }
-    }
-    out
-}
-
 fn push_array_start(xml: &mut String, data_type: &str, name: &str, components: usize) {
     let _ = writeln!(
         xml,
         "        <DataArray type=\"{data_type}\" Name=\"{}\" NumberOfComponents=\"{components}\" format=\"ascii\">",
-        xml_escape(name)
+        escape_markup(name)
     );
 }
 

@@ -27,7 +27,8 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::output::study::{method_rows, read_manifest, read_variant_record, StudyManifest, VariantRecord, VariantStatus};
+use crate::output::study::{read_manifest, read_variant_record};
+use crate::study::records::{method_summaries, StudyManifest, VariantRecord, VariantStatus};
 use crate::output::{write_abduction_outputs, write_atomic};
 use crate::scenario::study::{fingerprint, plan, Variant};
 use crate::scenario::LoadedScenario;
@@ -228,7 +229,7 @@ fn run_group(plan: &StudyPlan, members: &[usize], out_dir: &Path, control: Study
                         values: v.values.clone(),
                         status,
                         message: None,
-                        methods: method_rows(&result),
+                        methods: method_summaries(&result),
                         wall_s,
                     };
                     let written = write_variant(out_dir, v, &record, |dir| {

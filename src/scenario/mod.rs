@@ -296,6 +296,9 @@ pub enum ScenarioError {
     Read { file: PathBuf, source: std::io::Error },
     #[error("{file}: {message}")]
     Parse { file: PathBuf, message: String },
+    /// Nothing but whitespace and comments: refused rather than run as the default study.
+    #[error("{file}: the scenario file is empty (give at least one table, e.g. [load] for a contact study or [kinematics] for the abduction study; `glenosim check` prints every default)")]
+    Empty { file: PathBuf },
     #[error("{file}: `{key}`: {message}")]
     Invalid { file: PathBuf, key: String, message: String },
 }
@@ -318,10 +321,14 @@ impl LoadedScenario {
 
     /// Parses and validates scenario text; `path` names it in messages and anchors
     /// relative paths.
+    /// Text with nothing but whitespace and comments is refused (`ScenarioError::Empty`).
     pub fn from_str(text: &str, path: &Path) -> Result<Self, ScenarioError> {
         let scenario: Scenario =
             toml::from_str(text).map_err(|e| ScenarioError::Parse { file: path.into(), message: e.to_string() })?;
         let raw: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError::Parse { file: path.into(), message: e.to_string() })?;
+        if raw.is_empty() {
+            return Err(ScenarioError::Empty { file: path.into() });
+        }
         let loaded = Self { path: path.into(), scenario, raw };
         loaded.validate()?;
         // A study's every variant is checked now, before anything runs.
@@ -471,12 +478,22 @@ mod tests {
     }
 
     #[test]
-    fn empty_scenario_takes_the_documented_defaults() {
-        let s = parse("").unwrap().scenario;
+    fn empty_tables_take_the_documented_defaults() {
+        let s = parse("[implant]\n[sharing]\n").unwrap().scenario;
         assert_eq!(s.implant.head_radius_mm, 24.0);
         assert_eq!(s.implant.glenoid_radius_mm, 30.0);
         assert_eq!(s.material.poisson_ratio, 0.4);
         assert!(s.load.is_none());
+    }
+
+    #[test]
+    fn a_file_of_whitespace_and_comments_is_refused_as_empty() {
+        for text in ["", "  \n\t\n", "# only a comment\n\n   # another\n"] {
+            let e = parse(text).unwrap_err();
+            assert!(matches!(e, ScenarioError::Empty { .. }), "{text:?}: {e}");
+            let message = e.to_string();
+            assert!(message.starts_with("test.toml: the scenario file is empty"), "{message}");
+        }
     }
 
     #[test]

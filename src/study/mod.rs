@@ -28,7 +28,9 @@ use crate::mesh::quality::QualityReport;
 use crate::mesh::{GlenoidMesh, MeshError};
 use crate::scenario::{LoadedScenario, ScenarioError};
 pub mod abduction;
+pub mod records;
 
+use crate::exit_status::ExitStatus;
 use crate::solve::{hertz_approach_mm, solve_head_equilibrium, NewtonRecord, NewtonSettings, SolveError};
 
 /// Everything that can stop a study, with the exit code the command line gives it.
@@ -53,16 +55,16 @@ pub enum StudyError {
 }
 
 impl StudyError {
-    /// 2 for bad input (scenario, mesh), 1 for a failure inside the solver.
-    pub fn exit_code(&self) -> i32 {
+    /// Bad input (scenario, mesh), a failure inside the solver, or stopped on request.
+    pub fn exit_status(&self) -> ExitStatus {
         match self {
             StudyError::Scenario(_)
             | StudyError::Mesh(_)
             | StudyError::Fe { .. }
             | StudyError::NoStudy { .. }
-            | StudyError::Input { .. } => 2,
-            StudyError::Solve(_) => 1,
-            StudyError::Cancelled => 130,
+            | StudyError::Input { .. } => ExitStatus::BadInput,
+            StudyError::Solve(_) => ExitStatus::Internal,
+            StudyError::Cancelled => ExitStatus::Stopped,
         }
     }
 }
@@ -109,7 +111,7 @@ pub fn prepare_implant(loaded: &LoadedScenario) -> Result<PreparedImplant, Study
     let s = &loaded.scenario;
     let t0 = Instant::now();
     let mesh = match loaded.mesh_path() {
-        Some(path) => crate::mesh::gmsh::read_msh(&path)?,
+        Some(path) => crate::input::gmsh::read_msh(&path)?,
         None => generate_cap(&cap_geometry(loaded), &mesh_controls(loaded))?,
     };
     let quality = crate::mesh::quality::check(&mesh)?;
