@@ -15,9 +15,10 @@
 
 use std::time::Instant;
 
-use glenosim::geometry::{reference_head_centre_mm, ArmPose, Kinematics};
-use glenosim::muscle::{default_units, evaluate, evaluate_all};
+use glenosim::geometry::{reference_head_centre_mm, ArmPose};
+use glenosim::muscle::{evaluate, evaluate_all};
 use glenosim::scenario::kinematics::KinematicsConfig;
+use glenosim::scenario::muscles::default_units;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 fn fail(msg: String) -> ! {
@@ -60,7 +61,7 @@ fn main() {
         i += 1;
     }
     let units = default_units().unwrap_or_else(|e| fail(e.to_string()));
-    let kin = Kinematics::from_config(&KinematicsConfig::default(), std::path::Path::new("."))
+    let kin = KinematicsConfig::default().kinematics(std::path::Path::new("."))
         .unwrap_or_else(|e| fail(e.to_string()));
     let c = reference_head_centre_mm() + translate;
 

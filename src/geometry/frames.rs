@@ -197,8 +197,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn rest_angles_match_scenario_default_plane() {
-        assert_eq!(REST_INTERNAL_ROTATION_DEG, crate::scenario::kinematics::default_plane_of_elevation_deg());
+    fn rest_angles_are_the_mcclure_table_extrapolated_to_zero() {
         assert!((REST_INTERNAL_ROTATION_DEG - 34.450835).abs() < 1e-6);
         assert!((REST_UPWARD_ROTATION_DEG - 17.465202).abs() < 1e-6);
         assert!((REST_POSTERIOR_TILT_DEG - 2.321353).abs() < 1e-6);

@@ -11,14 +11,11 @@
 //! positive towards lateral (abduction). With the default rhythm it is −17.5° at rest: the
 //! scapula is upwardly rotated at rest while the arm hangs vertically.
 
-use std::path::Path;
-
 use nalgebra::{Rotation3, Vector3};
 
 use super::rhythm::{ScapulaAngles, ScapularRhythm};
 use super::rotation::{humerus_yxy, scapula_yxz};
 use super::GeometryError;
-use crate::scenario::kinematics::{KinematicsConfig, SweepDeg};
 
 /// Standard gravity used for weights, m/s²: 9.81 (the conventional value 9.80665 m/s² of the
 /// 3rd CGPM, 1901, rounded as in the reference model).
@@ -90,23 +87,24 @@ pub fn arm_pose(
     })
 }
 
-/// The angles of an inclusive sweep, degrees.
-pub fn sweep_angles_deg(sweep: &SweepDeg) -> Result<Vec<f64>, GeometryError> {
+/// The angles of the inclusive sweep `from_deg, from_deg + step_deg, …, to_deg` (the last
+/// included when the steps land on it within 1e-9 of a step), degrees.
+pub fn sweep_angles_deg(from_deg: f64, to_deg: f64, step_deg: f64) -> Result<Vec<f64>, GeometryError> {
     let bad = |m: String| GeometryError::InvalidValue { key: "kinematics.elevation_deg".into(), message: m };
-    if !(sweep.from.is_finite() && sweep.to.is_finite() && sweep.step.is_finite()) {
+    if !(from_deg.is_finite() && to_deg.is_finite() && step_deg.is_finite()) {
         return Err(bad("from, to and step must be finite".into()));
     }
-    if sweep.step <= 0.0 {
-        return Err(bad(format!("step = {} must be > 0", sweep.step)));
+    if step_deg <= 0.0 {
+        return Err(bad(format!("step = {step_deg} must be > 0")));
     }
-    if sweep.to < sweep.from {
-        return Err(bad(format!("to = {} is below from = {}", sweep.to, sweep.from)));
+    if to_deg < from_deg {
+        return Err(bad(format!("to = {to_deg} is below from = {from_deg}")));
     }
-    let n = ((sweep.to - sweep.from) / sweep.step + 1e-9).floor();
+    let n = ((to_deg - from_deg) / step_deg + 1e-9).floor();
     if n + 1.0 > MAX_SWEEP_POSES as f64 {
         return Err(bad(format!("{} poses exceed the limit of {MAX_SWEEP_POSES}", n + 1.0)));
     }
-    Ok((0..=n as usize).map(|i| sweep.from + i as f64 * sweep.step).collect())
+    Ok((0..=n as usize).map(|i| from_deg + i as f64 * step_deg).collect())
 }
 
 /// The kinematics of a study: sweep, plane, rotation and rhythm, ready to give poses.
@@ -127,28 +125,25 @@ pub struct Kinematics {
 }
 
 impl Kinematics {
-    /// Build from `[kinematics]`; a rhythm CSV path is relative to `base_dir` (the scenario's folder).
-    pub fn from_config(cfg: &KinematicsConfig, base_dir: &Path) -> Result<Self, GeometryError> {
-        if !(cfg.arm_mass_kg.is_finite() && cfg.arm_mass_kg >= 0.0) {
+    /// Checks the arm's mass (finite, ≥ 0) and hand load (finite) and holds the rest.
+    pub fn new(
+        elevations_deg: Vec<f64>,
+        plane_of_elevation_deg: f64,
+        axial_rotation_deg: f64,
+        rhythm: ScapularRhythm,
+        arm_mass_kg: f64,
+        hand_load_n: f64,
+    ) -> Result<Self, GeometryError> {
+        if !(arm_mass_kg.is_finite() && arm_mass_kg >= 0.0) {
             return Err(GeometryError::InvalidValue {
                 key: "kinematics.arm_mass_kg".into(),
-                message: format!("{} must be a finite mass ≥ 0", cfg.arm_mass_kg),
+                message: format!("{arm_mass_kg} must be a finite mass ≥ 0"),
             });
         }
-        if !cfg.hand_load_n.is_finite() {
-            return Err(GeometryError::InvalidValue {
-                key: "kinematics.hand_load_n".into(),
-                message: format!("{} is not finite", cfg.hand_load_n),
-            });
+        if !hand_load_n.is_finite() {
+            return Err(GeometryError::InvalidValue { key: "kinematics.hand_load_n".into(), message: format!("{hand_load_n} is not finite") });
         }
-        Ok(Self {
-            elevations_deg: sweep_angles_deg(&cfg.elevation_deg)?,
-            plane_of_elevation_deg: cfg.plane_of_elevation_deg,
-            axial_rotation_deg: cfg.axial_rotation_deg,
-            rhythm: ScapularRhythm::from_config(&cfg.rhythm, base_dir)?,
-            arm_mass_kg: cfg.arm_mass_kg,
-            hand_load_n: cfg.hand_load_n,
-        })
+        Ok(Self { elevations_deg, plane_of_elevation_deg, axial_rotation_deg, rhythm, arm_mass_kg, hand_load_n })
     }
 
     /// The pose at one elevation (degrees).
@@ -166,10 +161,11 @@ impl Kinematics {
 mod tests {
     use super::*;
     use crate::geometry::frames::{mobl_rest_scapula_orientation, REST_UPWARD_ROTATION_DEG};
-    use crate::scenario::kinematics::OutsideRange;
+    use crate::geometry::rhythm::OutsideRange;
+    use crate::input::rhythm_csv::mcclure2001;
 
     fn mcclure() -> ScapularRhythm {
-        ScapularRhythm::mcclure2001(OutsideRange::Linear).unwrap()
+        mcclure2001(OutsideRange::Linear).unwrap()
     }
 
     #[test]
@@ -186,7 +182,7 @@ mod tests {
     fn glenohumeral_elevation_grows_with_elevation_and_rotation_is_consistent() {
         let r = mcclure();
         let mut prev = -1e9;
-        for t in sweep_angles_deg(&SweepDeg { from: 0.0, to: 150.0, step: 10.0 }).unwrap() {
+        for t in sweep_angles_deg(0.0, 150.0, 10.0).unwrap() {
             let p = arm_pose(t, 34.45, 0.0, &r).unwrap();
             assert!(p.glenohumeral_elevation_deg > prev);
             prev = p.glenohumeral_elevation_deg;
@@ -200,25 +196,12 @@ mod tests {
 
     #[test]
     fn sweep_is_inclusive_and_validated() {
-        let a = sweep_angles_deg(&SweepDeg { from: 0.0, to: 150.0, step: 1.0 }).unwrap();
+        let a = sweep_angles_deg(0.0, 150.0, 1.0).unwrap();
         assert_eq!(a.len(), 151);
         assert_eq!(*a.last().unwrap(), 150.0);
-        assert_eq!(sweep_angles_deg(&SweepDeg { from: 0.0, to: 1.0, step: 0.3 }).unwrap().len(), 4);
-        assert!(sweep_angles_deg(&SweepDeg { from: 0.0, to: 1.0, step: 0.0 }).is_err());
-        assert!(sweep_angles_deg(&SweepDeg { from: 2.0, to: 1.0, step: 1.0 }).is_err());
-        assert!(sweep_angles_deg(&SweepDeg { from: 0.0, to: 1.0, step: 1e-9 }).is_err());
-    }
-
-    #[test]
-    fn default_config_gives_151_poses_and_written_mcclure_refuses_zero() {
-        let k = Kinematics::from_config(&KinematicsConfig::default(), Path::new(".")).unwrap();
-        assert_eq!(k.poses().unwrap().len(), 151);
-        let cfg = KinematicsConfig {
-            rhythm: crate::scenario::kinematics::RhythmConfig::Mcclure2001 { outside_range: OutsideRange::Error },
-            ..KinematicsConfig::default()
-        };
-        let k = Kinematics::from_config(&cfg, Path::new(".")).unwrap();
-        let e = k.poses().unwrap_err().to_string();
-        assert!(e.contains("10.775"), "{e}");
+        assert_eq!(sweep_angles_deg(0.0, 1.0, 0.3).unwrap().len(), 4);
+        assert!(sweep_angles_deg(0.0, 1.0, 0.0).is_err());
+        assert!(sweep_angles_deg(2.0, 1.0, 1.0).is_err());
+        assert!(sweep_angles_deg(0.0, 1.0, 1e-9).is_err());
     }
 }

@@ -10,7 +10,8 @@
 //!
 //! Every length is in mm, every angle in degrees. Everything downstream (muscles, contact,
 //! solve) works in the scapula frame: x anterior, y superior, z lateral, fixed at each pose.
-//! Knows nothing of muscles, meshes or solving; reads only scenario types.
+//! Knows nothing of muscles, meshes, solving or the scenario schema (`scenario` builds these
+//! types; `input::rhythm_csv` reads rhythm tables into them).
 
 use thiserror::Error;
 
@@ -21,7 +22,7 @@ pub mod rotation;
 
 pub use frames::{reference_head_centre_mm, GlenoidFrame};
 pub use kinematics::{arm_pose, sweep_angles_deg, ArmPose, Kinematics, GRAVITY_M_PER_S2};
-pub use rhythm::{ScapulaAngles, ScapularRhythm};
+pub use rhythm::{OutsideRange, ScapulaAngles, ScapularRhythm};
 
 /// Errors of the geometry module, each naming the scenario key or file it comes from.
 #[derive(Debug, Error, Clone, PartialEq)]

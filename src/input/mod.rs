@@ -2,6 +2,10 @@
 //! with errors naming the file and the line. Knows the file formats, nothing of the TOML
 //! schema and nothing of solving.
 //!
+//! - [`emg_table`]: EMG activation tables (CSV) → `EmgTable` (one activation spline per unit).
 //! - [`gmsh`]: Gmsh MSH 4.1 (ASCII, binary) and 2.2 (ASCII) glenoid meshes → `mesh::GlenoidMesh`.
+//! - [`rhythm_csv`]: scapular rhythm tables (the user's and McClure 2001) → `geometry::ScapularRhythm`.
 
+pub mod emg_table;
 pub mod gmsh;
+pub mod rhythm_csv;

@@ -58,12 +58,12 @@ pub fn moment_about(loads: &[(Vector3<f64>, Vector3<f64>)], head_centre_mm: Vect
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::{arm_pose, ScapularRhythm};
-    use crate::scenario::kinematics::OutsideRange;
+    use crate::geometry::{arm_pose, OutsideRange};
+    use crate::input::rhythm_csv::mcclure2001;
 
     #[test]
     fn weight_points_down_and_its_moment_peaks_near_horizontal_arm() {
-        let r = ScapularRhythm::mcclure2001(OutsideRange::Linear).unwrap();
+        let r = mcclure2001(OutsideRange::Linear).unwrap();
         let c = Vector3::new(1.0, 2.0, 3.0);
         let mut best = (0.0, 0.0);
         for t in (0..=150).step_by(5) {

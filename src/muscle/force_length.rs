@@ -15,32 +15,38 @@
 //! - passive f_p(l̃) = (exp(k_PE (l̃ − 1)/ε₀) − 1)/(exp(k_PE) − 1) for l̃ > 1, else 0, with
 //!   k_PE = 4, ε₀ = 0.6.
 
-use crate::scenario::muscles::ForceLengthConfig;
+use serde::{Deserialize, Serialize};
 
 /// Thelen 2003 passive shape factor k_PE.
 pub const THELEN_PASSIVE_SHAPE: f64 = 4.0;
 /// Thelen 2003 passive strain at one maximal isometric force, ε₀.
 pub const THELEN_PASSIVE_STRAIN: f64 = 0.6;
 
-/// Normalised active force–length curve.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Normalised active force–length curve f_l(l̃), l̃ = fibre length / optimal fibre length; as
+/// written in a `[[muscle]]` table, `force_length = { kind = "thelen2003" }` or `"constant"`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ForceLength {
-    /// exp(−(l̃ − 1)²/γ).
+    /// Thelen 2003 Gaussian f_l = exp(−(l̃ − 1)² / γ) (J Biomech Eng 125:70).
     Thelen2003 {
-        /// γ.
+        /// Shape factor γ (dimensionless). Default [`default_thelen_shape_factor`] = 0.45.
+        #[serde(default = "default_thelen_shape_factor")]
         shape_factor: f64,
     },
-    /// 1.
+    /// f_l = 1 at every length: F_max = k · PCSA.
     Constant,
 }
 
-impl From<ForceLengthConfig> for ForceLength {
-    fn from(c: ForceLengthConfig) -> Self {
-        match c {
-            ForceLengthConfig::Thelen2003 { shape_factor } => ForceLength::Thelen2003 { shape_factor },
-            ForceLengthConfig::Constant => ForceLength::Constant,
-        }
+impl Default for ForceLength {
+    fn default() -> Self {
+        ForceLength::Thelen2003 { shape_factor: default_thelen_shape_factor() }
     }
+}
+
+/// Default Thelen 2003 shape factor γ = 0.45 (Thelen 2003, J Biomech Eng 125:70–77; the
+/// `KshapeActive` default of OpenSim's Thelen2003Muscle).
+pub fn default_thelen_shape_factor() -> f64 {
+    0.45
 }
 
 impl ForceLength {

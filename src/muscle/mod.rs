@@ -43,10 +43,8 @@
 //! replaced by the implant head: offset 0 for the cuff, 6 mm for the deltoid (30 mm in all).
 
 use nalgebra::{Matrix3, Vector3};
-use thiserror::Error;
 
 use crate::geometry::ArmPose;
-use crate::scenario::muscles::MuscleConfigError;
 
 pub mod arm_load;
 mod element;
@@ -56,30 +54,12 @@ pub mod wrap;
 
 pub use arm_load::{external_loads, moment_about, resultant};
 pub use force_length::ForceLength;
-pub use unit::{default_units, units_from_config, Bone, MuscleUnit, WrapSurface};
+pub use unit::{Bone, MuscleUnit, WrapSurface};
 
 /// Central-difference step for derivatives without analytic form (cylinder wraps), mm.
 /// Path quantities vary on length scales ≥ the wrap radius (≥ a few mm), so the truncation
 /// error ~ (h/ℓ)² is ≤ 1e-9 relative, while round-off ~ ε·|x|/h ≈ 2e-16 · 500 / 1e-4 ≈ 1e-9.
 pub const FD_STEP_MM: f64 = 1e-4;
-
-/// Errors of the muscle module, naming the unit and key.
-#[derive(Debug, Error, PartialEq)]
-pub enum MuscleError {
-    /// A value of a `[[muscle]]` table is invalid.
-    #[error("muscle '{unit}', key {key}: {message}")]
-    Invalid {
-        /// Unit name.
-        unit: String,
-        /// Key inside the unit's table.
-        key: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// The muscle list could not be assembled.
-    #[error(transparent)]
-    Config(#[from] MuscleConfigError),
-}
 
 /// What went unusual while building a path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -285,5 +265,3 @@ pub fn evaluate_all(units: &[MuscleUnit], pose: &ArmPose, head_centre_mm: Vector
     units.iter().map(|u| evaluate(u, pose, head_centre_mm, head_radius_mm)).collect()
 }
 
-#[cfg(test)]
-mod tests;

@@ -13,10 +13,17 @@
 //! hand_load_n = 0.0
 //! ```
 //!
-//! Only the schema and its documented defaults live here; the geometry module turns it into
-//! poses (`geometry::Kinematics::from_config`).
+//! The schema and its documented defaults live here, and the building of the domain type
+//! `geometry::Kinematics` from it ([`KinematicsConfig::kinematics`]).
+
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
+
+pub use crate::geometry::rhythm::OutsideRange;
+use crate::geometry::frames::REST_INTERNAL_ROTATION_DEG;
+use crate::geometry::{sweep_angles_deg, GeometryError, Kinematics, ScapularRhythm};
+use crate::input::rhythm_csv;
 
 /// `[kinematics]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -57,6 +64,33 @@ impl Default for KinematicsConfig {
             rhythm: default_rhythm(),
             arm_mass_kg: default_arm_mass_kg(),
             hand_load_n: 0.0,
+        }
+    }
+}
+
+impl KinematicsConfig {
+    /// The study's kinematics: the sweep's angles, the rhythm (a CSV path relative to
+    /// `base_dir`, the scenario's folder), the plane, rotation and loads of the arm.
+    pub fn kinematics(&self, base_dir: &Path) -> Result<Kinematics, GeometryError> {
+        let sweep = &self.elevation_deg;
+        Kinematics::new(
+            sweep_angles_deg(sweep.from, sweep.to, sweep.step)?,
+            self.plane_of_elevation_deg,
+            self.axial_rotation_deg,
+            self.rhythm.rhythm(base_dir)?,
+            self.arm_mass_kg,
+            self.hand_load_n,
+        )
+    }
+}
+
+impl RhythmConfig {
+    /// The scapular rhythm this table names; a CSV path is relative to `base_dir`.
+    pub fn rhythm(&self, base_dir: &Path) -> Result<ScapularRhythm, GeometryError> {
+        match self {
+            RhythmConfig::Mcclure2001 { outside_range } => rhythm_csv::mcclure2001(*outside_range),
+            RhythmConfig::Ratio { gh_to_st_ratio } => ScapularRhythm::constant_ratio(*gh_to_st_ratio),
+            RhythmConfig::Csv { path, outside_range } => rhythm_csv::read_path(&base_dir.join(path), *outside_range),
         }
     }
 }
@@ -104,18 +138,6 @@ pub enum RhythmConfig {
     },
 }
 
-/// Behaviour of a rhythm table outside its elevation range.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum OutsideRange {
-    /// Refuse: an error names the elevation and the table's range.
-    Error,
-    /// Keep the first/last row's angles.
-    Hold,
-    /// Continue the first/last interval's straight line (slope of its two end rows).
-    Linear,
-}
-
 /// Default sweep: 0° to 150° of humerothoracic elevation in 1° steps (docs/MODEL.md §5).
 pub fn default_elevation_deg() -> SweepDeg {
     SweepDeg { from: 0.0, to: 150.0, step: 1.0 }
@@ -124,10 +146,9 @@ pub fn default_elevation_deg() -> SweepDeg {
 /// Default plane of elevation, degrees: the scapular plane, taken as the scapula's resting
 /// internal rotation in the McClure et al. 2001 table (34.45°, the table's first two rows
 /// extrapolated to 0° elevation: 35.0 − 10.775 · (35.725 − 35.0) / (25 − 10.775)).
-/// The same number is `geometry::frames::REST_INTERNAL_ROTATION_DEG`; a geometry test checks
-/// they agree (the scenario module does not import geometry).
+/// That number is `geometry::frames::REST_INTERNAL_ROTATION_DEG`, taken from there.
 pub fn default_plane_of_elevation_deg() -> f64 {
-    35.0 - 10.775 * (35.725 - 35.0) / (25.0 - 10.775)
+    REST_INTERNAL_ROTATION_DEG
 }
 
 /// Default rhythm: McClure et al. 2001 bone-pin table, continued linearly outside its range
@@ -195,5 +216,15 @@ mod tests {
         assert!(e.to_string().contains("elevation"), "{e}");
         let e = toml::from_str::<Wrapper>("[kinematics]\nrhythm = { kind = \"ratio\", ratio = 2.0 }\n").unwrap_err();
         assert!(e.to_string().contains("ratio"), "{e}");
+    }
+
+    #[test]
+    fn default_config_gives_151_poses_and_written_mcclure_refuses_zero() {
+        let k = KinematicsConfig::default().kinematics(Path::new(".")).unwrap();
+        assert_eq!(k.poses().unwrap().len(), 151);
+        let cfg = KinematicsConfig { rhythm: RhythmConfig::Mcclure2001 { outside_range: OutsideRange::Error }, ..KinematicsConfig::default() };
+        let k = cfg.kinematics(Path::new(".")).unwrap();
+        let e = k.poses().unwrap_err().to_string();
+        assert!(e.contains("10.775"), "{e}");
     }
 }

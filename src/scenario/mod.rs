@@ -10,6 +10,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::sharing::settings::{EmgOutsideRange, SharingMethod};
+use crate::sharing::settings::{EmgSettings, SharingSettings};
+use crate::sharing::{QpAlgorithm, UntrackedTreatment};
+
 pub mod kinematics;
 pub mod muscles;
 pub mod study;
@@ -135,43 +139,15 @@ pub struct HeadLoad {
     pub head_force_n: [f64; 3],
 }
 
-/// A force-sharing method of the abduction study.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum SharingMethod {
-    /// Minimum sum of squared muscle stresses (docs/MODEL.md §7).
-    Stress,
-    /// Tracking of measured activations (`[sharing.emg]`).
-    Emg,
-}
-
-impl SharingMethod {
-    pub fn name(&self) -> &'static str {
-        match self {
-            SharingMethod::Stress => "stress",
-            SharingMethod::Emg => "emg",
-        }
-    }
-}
-
-/// How the sharing QPs are solved; both give the same forces.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum SharingAlgorithm {
-    /// Weighted pseudo-inverse, then a QP in the null space of the moment arms (the EPFL method).
-    NullSpace,
-    /// One QP in the forces with the moment equation as an equality.
-    Direct,
-}
-
 /// `[sharing]`: which methods run side by side over the same poses, and how.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SharingSpec {
     /// Default ["stress"]; "emg" needs `[sharing.emg]`.
     pub methods: Vec<SharingMethod>,
-    /// Default "null-space".
-    pub algorithm: SharingAlgorithm,
+    /// "null-space" (default: the weighted pseudo-inverse, then a QP in the null space of the
+    /// moment arms, the EPFL method) or "direct" (one QP in the forces); both give the same forces.
+    pub algorithm: QpAlgorithm,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub emg: Option<EmgSpec>,
     /// Glenohumeral stability constraint, every method: half-angle (degrees, in (0, 90)) of the cone
@@ -182,9 +158,25 @@ pub struct SharingSpec {
     pub stability_cone_deg: Option<f64>,
 }
 
+/// An empty `[sharing]` means `sharing::settings::SharingSettings::default()`: taken from there.
 impl Default for SharingSpec {
     fn default() -> Self {
-        Self { methods: vec![SharingMethod::Stress], algorithm: SharingAlgorithm::NullSpace, emg: None, stability_cone_deg: None }
+        let d = SharingSettings::default();
+        Self { methods: d.methods, algorithm: d.algorithm, emg: None, stability_cone_deg: d.stability_cone_deg }
+    }
+}
+
+impl SharingSpec {
+    /// The domain settings of the study's sharing.
+    pub fn settings(&self) -> SharingSettings {
+        let emg = self.emg.as_ref().map_or_else(EmgSettings::default, |e| EmgSettings {
+            untracked: match e.untracked {
+                UntrackedMuscles::Stress => UntrackedTreatment::StressCriterion { reference_stress_mpa: e.reference_stress_mpa },
+                UntrackedMuscles::Excluded => UntrackedTreatment::Excluded,
+            },
+            outside_range: e.outside_range,
+        });
+        SharingSettings { methods: self.methods.clone(), algorithm: self.algorithm, emg, stability_cone_deg: self.stability_cone_deg }
     }
 }
 
@@ -196,16 +188,6 @@ pub enum UntrackedMuscles {
     Stress,
     /// Switched off (a = 0).
     Excluded,
-}
-
-/// Outside the angles of the EMG table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum EmgOutsideRange {
-    /// The sweep must lie within the table's angles.
-    Error,
-    /// The first (last) row's activations hold below (above) the table.
-    Hold,
 }
 
 /// `[sharing.emg]`.
@@ -227,16 +209,23 @@ pub struct EmgSpec {
     pub outside_range: EmgOutsideRange,
 }
 
+// The `[sharing.emg]` defaults are those of `sharing::settings::EmgSettings::default()`.
 fn default_untracked() -> UntrackedMuscles {
-    UntrackedMuscles::Stress
+    match EmgSettings::default().untracked {
+        UntrackedTreatment::StressCriterion { .. } => UntrackedMuscles::Stress,
+        UntrackedTreatment::Excluded => UntrackedMuscles::Excluded,
+    }
 }
 
 fn default_reference_stress_mpa() -> f64 {
-    crate::sharing::DEFAULT_REFERENCE_STRESS_MPA
+    match UntrackedTreatment::default() {
+        UntrackedTreatment::StressCriterion { reference_stress_mpa } => reference_stress_mpa,
+        UntrackedTreatment::Excluded => crate::sharing::DEFAULT_REFERENCE_STRESS_MPA,
+    }
 }
 
 fn default_emg_outside_range() -> EmgOutsideRange {
-    EmgOutsideRange::Error
+    EmgOutsideRange::default()
 }
 
 /// Newton–Raphson and contact controls.

@@ -30,11 +30,17 @@
 //!   `geometry::frames`; the humerus frame is the MoBL-ARMS one, so humerus points are taken
 //!   as they are. Clavicle points exist only in this frame.
 //!
-//! Only the schema, its documented defaults and the merging of units live here; the muscle
-//! module builds the geometry (`muscle::MuscleUnit::from_config`).
+//! The schema, its documented defaults, the merging of units and the building of the one
+//! domain type of a muscle, `muscle::MuscleUnit` ([`muscle_units`]).
 
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+use crate::geometry::frames::{clavicle_point_from_mobl, clavicle_vector_from_mobl, scapula_point_from_mobl, scapula_vector_from_mobl};
+pub use crate::muscle::force_length::default_thelen_shape_factor;
+use crate::muscle::unit::{Bone, MuscleUnit, WrapSurface};
+use crate::muscle::ForceLength;
 
 /// The default ten units, TOML text (MoBL-ARMS-derived; its own licence notice inside).
 pub const DEFAULT_MUSCLES_TOML: &str = include_str!("../../data/muscles_default.toml");
@@ -98,7 +104,7 @@ pub struct MuscleUnitConfig {
     pub pennation_deg: f64,
     /// Normalised active force–length curve f_l. Default Thelen 2003.
     #[serde(default)]
-    pub force_length: ForceLengthConfig,
+    pub force_length: ForceLength,
 }
 
 /// A point fixed to a bone.
@@ -166,32 +172,6 @@ pub enum WrapConfig {
     },
 }
 
-/// Normalised active force–length curve f_l(l̃), l̃ = fibre length / optimal fibre length.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ForceLengthConfig {
-    /// Thelen 2003 Gaussian f_l = exp(−(l̃ − 1)² / γ) (J Biomech Eng 125:70).
-    Thelen2003 {
-        /// Shape factor γ (dimensionless). Default [`default_thelen_shape_factor`] = 0.45.
-        #[serde(default = "default_thelen_shape_factor")]
-        shape_factor: f64,
-    },
-    /// f_l = 1 at every length: F_max = k · PCSA.
-    Constant,
-}
-
-impl Default for ForceLengthConfig {
-    fn default() -> Self {
-        ForceLengthConfig::Thelen2003 { shape_factor: default_thelen_shape_factor() }
-    }
-}
-
-/// Default Thelen 2003 shape factor γ = 0.45 (Thelen 2003, J Biomech Eng 125:70–77; the
-/// `KshapeActive` default of OpenSim's Thelen2003Muscle).
-pub fn default_thelen_shape_factor() -> f64 {
-    0.45
-}
-
 /// Default specific tension, N/cm²: 33 N/cm², the ratio Fmax0/PCSA0 used for every muscle in
 /// the EPFL shoulder model's data (Garner & Pandy PCSA values;
 /// `shared/reference/pcsa_fmax_summary.csv`).
@@ -227,6 +207,16 @@ pub enum MuscleConfigError {
     /// Nothing is left.
     #[error("no muscle units left after [muscles] include_defaults/remove")]
     NoUnits,
+    /// A value of a `[[muscle]]` table is invalid.
+    #[error("muscle '{unit}', key {key}: {message}")]
+    Invalid {
+        /// Unit name.
+        unit: String,
+        /// Key inside the unit's table.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 #[derive(Deserialize)]
@@ -281,6 +271,151 @@ pub fn resolve_muscle_units(
         return Err(MuscleConfigError::NoUnits);
     }
     Ok(units)
+}
+
+fn bad(unit: &str, key: &str, message: impl Into<String>) -> MuscleConfigError {
+    MuscleConfigError::Invalid { unit: unit.to_string(), key: key.to_string(), message: message.into() }
+}
+
+fn finite3(v: [f64; 3]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn point_on_scapula(unit: &str, key: &str, p: &PointConfig) -> Result<Vector3<f64>, MuscleConfigError> {
+    let v = Vector3::from(p.position_mm);
+    match (p.body, p.frame) {
+        (Body::Scapula, PointFrame::Glenosim) => Ok(v),
+        (Body::Scapula, PointFrame::MoblArms) => Ok(scapula_point_from_mobl(v)),
+        (Body::Clavicle, PointFrame::MoblArms) => Ok(clavicle_point_from_mobl(v)),
+        (Body::Clavicle, PointFrame::Glenosim) => Err(bad(
+            unit,
+            key,
+            "clavicle points can only be given in frame = \"mobl_arms\" (glenosim has no clavicle frame); \
+             give the point on the scapula instead",
+        )),
+        (Body::Humerus, _) => Err(bad(unit, key, "expected a scapula or clavicle point here")),
+    }
+}
+
+/// The domain unit of a `[[muscle]]` table (points converted to glenosim frames, every value
+/// checked); `passive_force` from `[muscles]`.
+pub fn muscle_unit(cfg: &MuscleUnitConfig, passive_force: bool) -> Result<MuscleUnit, MuscleConfigError> {
+    let name = cfg.name.as_str();
+    if name.trim().is_empty() {
+        return Err(bad("(unnamed)", "name", "a muscle unit needs a non-empty name"));
+    }
+    let all = std::iter::once(("origin".to_string(), &cfg.origin))
+        .chain(cfg.via.iter().enumerate().map(|(i, p)| (format!("via[{i}]"), p)))
+        .chain(std::iter::once(("insertion".to_string(), &cfg.insertion)));
+    let mut scapula_points_mm = Vec::new();
+    let mut humerus_points_mm = Vec::new();
+    for (key, p) in all {
+        if !finite3(p.position_mm) {
+            return Err(bad(name, &format!("{key}.position_mm"), "coordinates must be finite"));
+        }
+        match p.body {
+            Body::Humerus => humerus_points_mm.push(Vector3::from(p.position_mm)),
+            _ => {
+                if !humerus_points_mm.is_empty() {
+                    return Err(bad(
+                        name,
+                        &key,
+                        "a scapula/clavicle point after a humerus point: order via points from origin to insertion, \
+                         scapula side first (the path crosses the joint once)",
+                    ));
+                }
+                scapula_points_mm.push(point_on_scapula(name, &key, p)?);
+            }
+        }
+    }
+    if cfg.origin.body == Body::Humerus {
+        return Err(bad(name, "origin.body", "the origin must be on the scapula or the clavicle"));
+    }
+    if cfg.insertion.body != Body::Humerus {
+        return Err(bad(name, "insertion.body", "the insertion must be on the humerus"));
+    }
+    if cfg.wrap.len() > 1 {
+        return Err(bad(name, "wrap", "at most one wrap surface per unit (on the joint-crossing segment)"));
+    }
+    let wrap = match cfg.wrap.first() {
+        None => None,
+        Some(WrapConfig::HumeralHead { radius_offset_mm }) => {
+            if !radius_offset_mm.is_finite() {
+                return Err(bad(name, "wrap[0].radius_offset_mm", "must be finite"));
+            }
+            Some(WrapSurface::HumeralHead { radius_offset_mm: *radius_offset_mm })
+        }
+        Some(WrapConfig::Cylinder { body, centre_mm, axis, radius_mm, frame }) => {
+            if !(finite3(*centre_mm) && finite3(*axis)) {
+                return Err(bad(name, "wrap[0]", "centre_mm and axis must be finite"));
+            }
+            let a = Vector3::from(*axis);
+            if a.norm() < 1e-12 {
+                return Err(bad(name, "wrap[0].axis", "the axis must not be zero"));
+            }
+            if !(radius_mm.is_finite() && *radius_mm > 0.0) {
+                return Err(bad(name, "wrap[0].radius_mm", format!("{radius_mm} must be > 0")));
+            }
+            let c = Vector3::from(*centre_mm);
+            let (bone, centre, axis) = match (body, frame) {
+                (Body::Humerus, _) => (Bone::Humerus, c, a),
+                (Body::Scapula, PointFrame::Glenosim) => (Bone::Scapula, c, a),
+                (Body::Scapula, PointFrame::MoblArms) => (Bone::Scapula, scapula_point_from_mobl(c), scapula_vector_from_mobl(a)),
+                (Body::Clavicle, PointFrame::MoblArms) => (Bone::Scapula, clavicle_point_from_mobl(c), clavicle_vector_from_mobl(a)),
+                (Body::Clavicle, PointFrame::Glenosim) => {
+                    return Err(bad(name, "wrap[0].frame", "clavicle surfaces need frame = \"mobl_arms\""))
+                }
+            };
+            Some(WrapSurface::Cylinder { bone, centre_mm: centre, axis: axis.normalize(), radius_mm: *radius_mm })
+        }
+    };
+    let positive = [
+        ("pcsa_cm2", cfg.pcsa_cm2),
+        ("specific_tension_n_per_cm2", cfg.specific_tension_n_per_cm2),
+        ("optimal_fibre_length_mm", cfg.optimal_fibre_length_mm),
+    ];
+    for (key, v) in positive {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad(name, key, format!("{v} must be a finite number > 0")));
+        }
+    }
+    if !(cfg.tendon_slack_length_mm.is_finite() && cfg.tendon_slack_length_mm >= 0.0) {
+        return Err(bad(name, "tendon_slack_length_mm", format!("{} must be ≥ 0", cfg.tendon_slack_length_mm)));
+    }
+    if !(cfg.pennation_deg.is_finite() && (0.0..90.0).contains(&cfg.pennation_deg)) {
+        return Err(bad(name, "pennation_deg", format!("{} must be in [0, 90)", cfg.pennation_deg)));
+    }
+    if let ForceLength::Thelen2003 { shape_factor } = cfg.force_length {
+        if !(shape_factor.is_finite() && shape_factor > 0.0) {
+            return Err(bad(name, "force_length.shape_factor", format!("{shape_factor} must be > 0")));
+        }
+    }
+    Ok(MuscleUnit {
+        name: name.to_string(),
+        scapula_points_mm,
+        humerus_points_mm,
+        wrap,
+        pcsa_cm2: cfg.pcsa_cm2,
+        specific_tension_n_per_cm2: cfg.specific_tension_n_per_cm2,
+        optimal_fibre_length_mm: cfg.optimal_fibre_length_mm,
+        tendon_slack_length_mm: cfg.tendon_slack_length_mm,
+        pennation_deg: cfg.pennation_deg,
+        force_length: cfg.force_length,
+        passive_force,
+    })
+}
+
+/// The units of a scenario: defaults and `[[muscle]]` tables merged, `remove` applied, built.
+pub fn muscle_units(muscles: &MusclesConfig, listed: &[MuscleUnitConfig]) -> Result<Vec<MuscleUnit>, MuscleConfigError> {
+    resolve_muscle_units(muscles, listed)?
+        .iter()
+        .map(|c| muscle_unit(c, muscles.passive_force))
+        .collect()
+}
+
+/// The ten default units (data/muscles_default.toml), passive force off.
+pub fn default_units() -> Result<Vec<MuscleUnit>, MuscleConfigError> {
+    muscle_units(&MusclesConfig::default(), &[])
 }
 
 #[cfg(test)]
@@ -344,5 +479,21 @@ max_force = 3.0
 "#;
         let e = parse_muscle_tables(text, "test.toml").unwrap_err();
         assert!(e.to_string().contains("max_force") && e.to_string().contains("test.toml"), "{e}");
+    }
+
+    #[test]
+    fn bad_unit_tables_name_unit_and_key() {
+        let mut cfg = default_muscles().unwrap()[3].clone();
+        cfg.pcsa_cm2 = -1.0;
+        let e = muscle_unit(&cfg, false).unwrap_err().to_string();
+        assert!(e.contains("supraspinatus") && e.contains("pcsa_cm2"), "{e}");
+        let mut cfg = default_muscles().unwrap()[3].clone();
+        cfg.via[0].body = Body::Humerus;
+        cfg.via.push(default_muscles().unwrap()[3].origin.clone());
+        let e = muscle_unit(&cfg, false).unwrap_err().to_string();
+        assert!(e.contains("via[1]"), "{e}");
+        let mut cfg = default_muscles().unwrap()[3].clone();
+        cfg.insertion.body = Body::Scapula;
+        assert!(muscle_unit(&cfg, false).unwrap_err().to_string().contains("insertion"));
     }
 }

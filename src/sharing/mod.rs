@@ -56,10 +56,11 @@
 //! from the KKT conditions on the free set. The pose solver calls them with the derivatives of R and q
 //! along each head translation.
 //!
-//! Submodules: [`spline`] (natural cubic splines of activation vs elevation), [`emg_table`] (EMG CSV files).
+//! Submodules: [`spline`] (natural cubic splines of activation vs elevation), [`settings`] (what a study's
+//! sharing is: methods, algorithm, EMG treatment, stability cone). EMG CSV files are read by `input::emg_table`.
 
-pub mod emg_table;
 mod qp;
+pub mod settings;
 pub mod spline;
 #[cfg(test)]
 mod tests;
@@ -212,7 +213,8 @@ fn cross3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 /// How the QP is solved. Both give the same forces: on 300 random 10-unit problems they differ by at
 /// most 5e-8 (relative) as clarabel leaves them at tight tolerances, and by ~1e-16 after the polish.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum QpAlgorithm {
     /// The reference EPFL method: weighted pseudo-inverse f₀, then a QP in the null space of R
     /// (skipped when f₀ already satisfies the bounds).

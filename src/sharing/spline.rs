@@ -19,7 +19,7 @@
 //! silent muscle, above 1 near maximal effort), so [`ActivationSpline::activation_at`] returns S(x)
 //! clamped to [0, 1]; [`ActivationSpline::spline_value_at`] gives the raw S(x). **Outside the table** the
 //! value is held at the nearest end knot (no extrapolation); the EMG table refuses sweeps it does not
-//! cover (`EmgTable::check_covers`).
+//! cover (`input::emg_table::EmgTable::check_covers`).
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SplineError {

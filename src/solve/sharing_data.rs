@@ -162,7 +162,8 @@ pub fn share(method: &PoseSharing, data: &SharingData, cone: Option<StabilityCon
 mod tests {
     use super::*;
     use crate::geometry::{arm_pose, reference_head_centre_mm, ScapularRhythm};
-    use crate::muscle::{default_units, evaluate_all};
+    use crate::muscle::evaluate_all;
+    use crate::scenario::muscles::default_units;
 
     /// Every directional derivative of the data against central differences of the data,
     /// with passive tension on so that q and F_other depend on c.

@@ -18,11 +18,12 @@ use serde::Serialize;
 
 use crate::contact::ContactSettings;
 use crate::geometry::{ArmPose, GlenoidFrame, Kinematics, GRAVITY_M_PER_S2};
-use crate::muscle::unit::units_from_config;
+use crate::input::emg_table::EmgTable;
 use crate::muscle::MuscleUnit;
-use crate::scenario::{EmgOutsideRange, LoadedScenario, SharingAlgorithm, SharingMethod, UntrackedMuscles};
-use crate::sharing::emg_table::EmgTable;
-use crate::sharing::{QpAlgorithm, SharingError, UntrackedTreatment};
+use crate::scenario::muscles::muscle_units;
+use crate::scenario::LoadedScenario;
+use crate::sharing::settings::{EmgOutsideRange, SharingMethod, SharingSettings};
+use crate::sharing::SharingError;
 use crate::solve::newton::Retry;
 use crate::solve::pose::{seat_along_resultant, solve_pose, unsolved_record, PoseError, PoseInput, PoseSharing};
 use crate::solve::{NewtonControl, NewtonRecord, NewtonSettings};
@@ -128,6 +129,7 @@ impl AbductionResult {
 /// before the mesh is built or any pose is solved.
 pub struct AbductionSetup {
     pub units: Vec<MuscleUnit>,
+    pub sharing: SharingSettings,
     pub poses: Vec<ArmPose>,
     pub frame: GlenoidFrame,
     pub kinematics: Kinematics,
@@ -137,19 +139,20 @@ pub struct AbductionSetup {
 pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     let s = &loaded.scenario;
     let file = loaded.path.display().to_string();
-    let kinematics = Kinematics::from_config(&s.kinematics, &loaded.base_dir())
-        .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
+    let kinematics =
+        s.kinematics.kinematics(&loaded.base_dir()).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let poses = kinematics.poses().map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let units =
-        units_from_config(&s.muscles, &s.muscle).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
+        muscle_units(&s.muscles, &s.muscle).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let frame = GlenoidFrame::new(s.implant.version_deg, s.implant.inclination_deg)
         .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
-    let emg = match (&s.sharing.emg, s.sharing.methods.contains(&SharingMethod::Emg)) {
+    let sharing = s.sharing.settings();
+    let emg = match (&s.sharing.emg, sharing.methods.contains(&SharingMethod::Emg)) {
         (Some(spec), true) => {
             let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
             let table = EmgTable::read_path(loaded.resolve(&spec.file), &names)
                 .map_err(|e| StudyError::Input { file: file.clone(), message: format!("sharing.emg.file: {e}") })?;
-            if spec.outside_range == EmgOutsideRange::Error {
+            if sharing.emg.outside_range == EmgOutsideRange::Error {
                 let (from, to) = (kinematics.elevations_deg[0], *kinematics.elevations_deg.last().unwrap_or(&0.0));
                 table.check_covers(from, to).map_err(|e| StudyError::Input {
                     file: file.clone(),
@@ -160,14 +163,7 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
         }
         _ => None,
     };
-    Ok(AbductionSetup { units, poses, frame, kinematics, emg })
-}
-
-fn qp_algorithm(a: SharingAlgorithm) -> QpAlgorithm {
-    match a {
-        SharingAlgorithm::NullSpace => QpAlgorithm::NullSpace,
-        SharingAlgorithm::Direct => QpAlgorithm::Direct,
-    }
+    Ok(AbductionSetup { units, sharing, poses, frame, kinematics, emg })
 }
 
 /// What the caller of a sweep can do while it runs: be told of each pose solved (a progress
@@ -219,14 +215,14 @@ pub fn run_abduction_on(
         force_tolerance: s.solver.force_tolerance,
         increment_tolerance_mm: s.solver.increment_tolerance_mm,
     };
-    let algorithm = qp_algorithm(s.sharing.algorithm);
+    let algorithm = setup.sharing.algorithm;
     let unit_names: Vec<String> = setup.units.iter().map(|u| u.name.clone()).collect();
     let mut compliance = prepared.compliance();
     let seated = setup.frame.seated_head_centre_mm(head_radius_mm);
     let t_sweep = Instant::now();
     let mut poses = Vec::new();
     let mut emg_units = Vec::new();
-    for method in &s.sharing.methods {
+    for method in &setup.sharing.methods {
         // The first pose starts from the seated head pressed 0.02 mm into the glenoid.
         let mut start = seated - setup.frame.normal() * 0.02;
         let mut warm: Vec<usize> = Vec::new();
@@ -237,15 +233,10 @@ pub fn run_abduction_on(
             let sharing = match method {
                 SharingMethod::Stress => PoseSharing::Stress { algorithm },
                 SharingMethod::Emg => {
-                    let spec = s.sharing.emg.as_ref().expect("validated: emg method has [sharing.emg]");
                     let table = setup.emg.as_ref().expect("EMG table read in setup");
                     let (lo, hi) = table.elevation_range_deg();
                     let angle = pose.elevation_deg.clamp(lo, hi);
-                    let untracked = match spec.untracked {
-                        UntrackedMuscles::Stress => UntrackedTreatment::StressCriterion { reference_stress_mpa: spec.reference_stress_mpa },
-                        UntrackedMuscles::Excluded => UntrackedTreatment::Excluded,
-                    };
-                    PoseSharing::Emg { algorithm, targets: table.targets(&unit_names, angle), untracked }
+                    PoseSharing::Emg { algorithm, targets: table.targets(&unit_names, angle), untracked: setup.sharing.emg.untracked }
                 }
             };
             let input = PoseInput {
@@ -257,7 +248,7 @@ pub fn run_abduction_on(
                 arm_mass_kg: setup.kinematics.arm_mass_kg,
                 hand_load_n: setup.kinematics.hand_load_n,
                 sharing: &sharing,
-                stability_cone_deg: s.sharing.stability_cone_deg,
+                stability_cone_deg: setup.sharing.stability_cone_deg,
             };
             if warm.is_empty() {
                 start = seat_along_resultant(&input, &mut compliance, start, &contact_settings);
@@ -352,7 +343,7 @@ pub fn run_abduction_on(
     let compliance_solves = compliance.solves;
     Ok(AbductionResult {
         poses,
-        methods: s.sharing.methods.iter().map(|m| m.name()).collect(),
+        methods: setup.sharing.methods.iter().map(|m| m.name()).collect(),
         unit_names,
         emg_units,
         body_weight_n,

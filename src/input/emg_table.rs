@@ -1,5 +1,5 @@
 //! EMG tables: measured activations of some muscle units at a few elevation angles, read from CSV and
-//! turned into one natural cubic spline per unit ([`super::spline`]).
+//! turned into one natural cubic spline per unit (`sharing::spline`).
 //!
 //! Format (comma-separated, first line the header, whitespace around fields ignored, lines starting
 //! with `#` are comments, e.g. for the source and licence of the data):
@@ -21,7 +21,7 @@
 //! Between the rows the activation is the natural cubic spline clamped to [0, 1]. Outside the rows the
 //! spline is held at its end value, so callers check the sweep with [`EmgTable::check_covers`] first.
 
-use super::spline::ActivationSpline;
+use crate::sharing::spline::ActivationSpline;
 use std::fmt;
 use std::path::Path;
 
@@ -202,7 +202,7 @@ impl EmgTable {
         self.curves.iter().find(|(n, _)| n == unit_name).map(|(_, s)| s.activation_at(elevation_deg))
     }
 
-    /// Targets for [`super::EmgProblem::target_activation`], in the order of `unit_names`.
+    /// Targets for `sharing::EmgProblem::target_activation`, in the order of `unit_names`.
     pub fn targets<S: AsRef<str>>(&self, unit_names: &[S], elevation_deg: f64) -> Vec<Option<f64>> {
         unit_names.iter().map(|n| self.activation(n.as_ref(), elevation_deg)).collect()
     }

@@ -1,17 +1,20 @@
-//! Tests of the muscle paths: derivatives against finite differences, continuity of moment
+//! The muscle paths of the ten default units (built from the scenario's muscle tables): derivatives against finite differences, continuity of moment
 //! arms over the sweep and over head translations, and the physics identities of the element.
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::*;
-use crate::geometry::{reference_head_centre_mm, ArmPose, Kinematics};
-use crate::scenario::kinematics::KinematicsConfig;
-use crate::scenario::muscles::{default_muscles, MuscleUnitConfig, WrapConfig};
+use std::path::Path;
+
+use glenosim::geometry::{arm_pose, reference_head_centre_mm, ArmPose, ScapularRhythm};
+use glenosim::muscle::*;
+use glenosim::scenario::kinematics::{KinematicsConfig, RhythmConfig};
+use glenosim::scenario::muscles::{default_muscles, default_units, muscle_unit, Body, MuscleUnitConfig, PointFrame, WrapConfig};
 
 const HEAD_MM: f64 = 24.0;
 
 fn poses() -> Vec<ArmPose> {
-    Kinematics::from_config(&KinematicsConfig::default(), std::path::Path::new("."))
+    KinematicsConfig::default()
+        .kinematics(Path::new("."))
         .unwrap()
         .poses()
         .unwrap()
@@ -216,13 +219,13 @@ fn passive_force_and_cylinder_wraps_work() {
     let mut cfg: MuscleUnitConfig = default_muscles().unwrap()[8].clone(); // deltoid_middle
     cfg.name = "cyl".into();
     cfg.wrap = vec![WrapConfig::Cylinder {
-        body: crate::scenario::muscles::Body::Humerus,
+        body: Body::Humerus,
         centre_mm: [0.0, -20.0, 0.0],
         axis: [1.0, 0.0, 0.0],
         radius_mm: 30.0,
-        frame: crate::scenario::muscles::PointFrame::Glenosim,
+        frame: PointFrame::Glenosim,
     }];
-    let u = MuscleUnit::from_config(&cfg, true).unwrap();
+    let u = muscle_unit(&cfg, true).unwrap();
     let c = reference_head_centre_mm();
     let all = poses();
     let mut wrapped = 0;
@@ -255,32 +258,63 @@ fn passive_force_and_cylinder_wraps_work() {
 }
 
 #[test]
-fn bad_unit_tables_name_unit_and_key() {
-    let mut cfg = default_muscles().unwrap()[3].clone();
-    cfg.pcsa_cm2 = -1.0;
-    let e = MuscleUnit::from_config(&cfg, false).unwrap_err().to_string();
-    assert!(e.contains("supraspinatus") && e.contains("pcsa_cm2"), "{e}");
-    let mut cfg = default_muscles().unwrap()[3].clone();
-    cfg.via[0].body = crate::scenario::muscles::Body::Humerus;
-    cfg.via.push(default_muscles().unwrap()[3].origin.clone());
-    let e = MuscleUnit::from_config(&cfg, false).unwrap_err().to_string();
-    assert!(e.contains("via[1]"), "{e}");
-    let mut cfg = default_muscles().unwrap()[3].clone();
-    cfg.insertion.body = crate::scenario::muscles::Body::Scapula;
-    assert!(MuscleUnit::from_config(&cfg, false).unwrap_err().to_string().contains("insertion"));
-}
-
-#[test]
 fn moment_arms_are_continuous_with_inman_ratio_rhythm_too() {
     let cfg = KinematicsConfig {
-        rhythm: crate::scenario::kinematics::RhythmConfig::Ratio { gh_to_st_ratio: 2.0 },
+        rhythm: RhythmConfig::Ratio { gh_to_st_ratio: 2.0 },
         ..KinematicsConfig::default()
     };
-    let all = Kinematics::from_config(&cfg, std::path::Path::new(".")).unwrap().poses().unwrap();
+    let all = cfg.kinematics(Path::new(".")).unwrap().poses().unwrap();
     let units = default_units().unwrap();
     for dc in translations() {
         for (u, j) in units.iter().zip(sweep_jumps(&units, &all, dc)) {
             assert!(j < 2.0, "{}: {j}", u.name);
         }
     }
+}
+
+// The muscle element (`muscle::element`): its force fd and tangent against central differences.
+/// A tension that depends on c through the unit's own capacity: f(c) = 0.3 F_max(c) + 50 N,
+/// so both terms of the element tangent are exercised.
+fn element_tension(s: &MuscleState) -> (f64, Vector3<f64>) {
+    (0.3 * s.max_force_n + 50.0, 0.3 * s.d_max_force_dc)
+}
+
+#[test]
+fn element_tangent_matches_central_differences_wrapped_and_straight() {
+    let units = default_units().unwrap();
+    let rhythm = ScapularRhythm::constant_ratio(2.0).unwrap();
+    let c0 = reference_head_centre_mm();
+    // Step and tolerance as in `derivatives_match_central_differences` above:
+    // h = 1e-4 mm gives truncation (h/ℓ)² ≤ 1e-9 and round-off ~1e-9 relative.
+    let h = 1e-4;
+    let (mut wrapped, mut straight) = (0, 0);
+    for elevation in [0.0, 30.0, 60.0, 90.0, 120.0, 150.0] {
+        // 34.45°: the plane of the scapula at rest (its internal rotation, `geometry::frames`).
+        let pose = arm_pose(elevation, 34.45, 0.0, &rhythm).unwrap();
+        for dc in [Vector3::zeros(), Vector3::new(1.5, -2.0, 0.5), Vector3::new(-2.0, 2.5, -1.0)] {
+            let c = c0 + dc;
+            for u in &units {
+                let s = evaluate(u, &pose, c, HEAD_MM);
+                let (f, df) = element_tension(&s);
+                let mut fd = Matrix3::zeros();
+                let mut same_branch = true;
+                for k in 0..3 {
+                    let mut e = Vector3::zeros();
+                    e[k] = h;
+                    let p = evaluate(u, &pose, c + e, HEAD_MM);
+                    let m = evaluate(u, &pose, c - e, HEAD_MM);
+                    same_branch &= p.flags.wrapped == s.flags.wrapped && m.flags.wrapped == s.flags.wrapped;
+                    fd.set_column(k, &((p.element_force(element_tension(&p).0) - m.element_force(element_tension(&m).0)) / (2.0 * h)));
+                }
+                if !same_branch {
+                    continue; // straddles the wrap/unwrap transition, where ∂d/∂c jumps
+                }
+                if s.flags.wrapped { wrapped += 1 } else { straight += 1 }
+                let j = s.element_tangent(f, df);
+                let err = (j - fd).norm() / fd.norm().max(1e-3);
+                assert!(err < 1e-6, "{} at {elevation}° dc={dc:?}: {j} vs FD {fd} ({err:e})", u.name);
+            }
+        }
+    }
+    assert!(wrapped > 20 && straight > 20, "both branches must be checked: {wrapped} wrapped, {straight} straight");
 }
