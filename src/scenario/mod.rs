@@ -2,8 +2,12 @@
 //! solving.
 //!
 //! Every numeric key carries its unit in its name (mm, N, MPa, degrees). Unknown keys are
-//! errors. Every default lives in one `Default` impl below, and `glenosim check` prints the
-//! fully resolved scenario. Relative paths inside a scenario (`implant.mesh`) are resolved
+//! errors. Every default lives in one `Default` impl per table below; where the domain type a
+//! table becomes has a `Default` of its own (`CapGeometry`, `MeshControls`, `NewtonSettings`,
+//! `ContactSettings`, `SharingSettings`, `EmgSettings`, `ForceLength`), the table takes its
+//! values from it, so what an empty table means is what the code does without one. `glenosim
+//! check` prints the fully resolved scenario. An empty file (whitespace and comments only) is
+//! an error, not the default study. Relative paths inside a scenario (`implant.mesh`) are resolved
 //! against the directory of the scenario file.
 
 use std::path::{Path, PathBuf};
@@ -11,7 +15,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 pub use crate::sharing::settings::{EmgOutsideRange, SharingMethod};
+use crate::contact::ContactSettings;
+use crate::mesh::generator::{CapGeometry, MeshControls};
 use crate::sharing::settings::{EmgSettings, SharingSettings};
+use crate::solve::NewtonSettings;
 use crate::sharing::{QpAlgorithm, UntrackedTreatment};
 
 pub mod kinematics;
@@ -81,14 +88,16 @@ pub struct Implant {
     pub mesh: Option<PathBuf>,
 }
 
+/// The glenoid's defaults are those of the generic implant, `mesh::generator::CapGeometry::default()`.
 impl Default for Implant {
     fn default() -> Self {
+        let cap = CapGeometry::default();
         Self {
             head_radius_mm: 24.0,
-            glenoid_radius_mm: 30.0,
-            thickness_mm: 4.0,
-            rim_si_mm: 30.0,
-            rim_ap_mm: 30.0,
+            glenoid_radius_mm: cap.glenoid_radius_mm,
+            thickness_mm: cap.thickness_mm,
+            rim_si_mm: cap.rim_si_mm,
+            rim_ap_mm: cap.rim_ap_mm,
             version_deg: 0.0,
             inclination_deg: 0.0,
             mesh: None,
@@ -125,9 +134,11 @@ pub struct MeshSpec {
     pub max_size_mm: f64,
 }
 
+/// Taken from `mesh::generator::MeshControls::default()`.
 impl Default for MeshSpec {
     fn default() -> Self {
-        Self { contact_size_mm: 0.4, fine_radius_mm: 10.0, growth: 1.25, max_size_mm: 2.0 }
+        let c = MeshControls::default();
+        Self { contact_size_mm: c.contact_size_mm, fine_radius_mm: c.fine_radius_mm, growth: c.growth, max_size_mm: c.max_size_mm }
     }
 }
 
@@ -243,9 +254,16 @@ pub struct SolverSpec {
     pub candidate_margin_mm: f64,
 }
 
+/// Taken from `solve::NewtonSettings::default()` and `contact::ContactSettings::default()`.
 impl Default for SolverSpec {
     fn default() -> Self {
-        Self { max_iterations: 50, force_tolerance: 1e-9, increment_tolerance_mm: 1e-9, candidate_margin_mm: 0.5 }
+        let newton = NewtonSettings::default();
+        Self {
+            max_iterations: newton.max_iterations,
+            force_tolerance: newton.force_tolerance,
+            increment_tolerance_mm: newton.increment_tolerance_mm,
+            candidate_margin_mm: ContactSettings::default().candidate_margin_mm,
+        }
     }
 }
 
@@ -473,6 +491,22 @@ mod tests {
         assert_eq!(s.implant.glenoid_radius_mm, 30.0);
         assert_eq!(s.material.poisson_ratio, 0.4);
         assert!(s.load.is_none());
+    }
+
+    #[test]
+    fn empty_tables_mean_the_domain_defaults() {
+        let s = parse("[implant]\n[mesh]\n[solver]\n[sharing]\n[kinematics]\n").unwrap().scenario;
+        assert_eq!(s.sharing.settings(), SharingSettings::default());
+        let newton = NewtonSettings::default();
+        assert_eq!(
+            (s.solver.max_iterations, s.solver.force_tolerance, s.solver.increment_tolerance_mm, s.solver.candidate_margin_mm),
+            (newton.max_iterations, newton.force_tolerance, newton.increment_tolerance_mm, ContactSettings::default().candidate_margin_mm)
+        );
+        let c = MeshControls::default();
+        assert_eq!((s.mesh.contact_size_mm, s.mesh.fine_radius_mm, s.mesh.growth, s.mesh.max_size_mm), (c.contact_size_mm, c.fine_radius_mm, c.growth, c.max_size_mm));
+        assert_eq!(s.implant.glenoid_radius_mm, CapGeometry::default().glenoid_radius_mm);
+        let emg = parse("[sharing]\nmethods = [\"stress\"]\n[sharing.emg]\nfile = \"x.csv\"\n").unwrap().scenario.sharing.settings().emg;
+        assert_eq!(emg, EmgSettings::default());
     }
 
     #[test]
