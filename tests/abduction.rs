@@ -4,11 +4,13 @@
 //! A coarser mesh (contact size 0.6 mm) and 10° steps keep them quick; the full default
 //! study is run by `default_study_converges_and_every_pose_balances`.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+
+use std::path::PathBuf;
+
+use common::{glenosim_command, repo_path, scenario};
 
 use glenosim::contact::ContactSettings;
-use glenosim::scenario::LoadedScenario;
 use glenosim::sharing::QpAlgorithm;
 use glenosim::solve::pose::{evaluate_pose, solve_pose, PoseInput, PoseSharing};
 use glenosim::solve::NewtonSettings;
@@ -16,9 +18,6 @@ use glenosim::study::abduction::{run_abduction_study, setup, PoseStatus};
 use glenosim::study::prepare_implant;
 use nalgebra::Vector3;
 
-fn scenario(text: &str) -> LoadedScenario {
-    LoadedScenario::from_str(text, &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/test.toml")).unwrap()
-}
 
 const COARSE: &str = "[mesh]\ncontact_size_mm = 0.6\n";
 /// The default scenario's glenohumeral stability constraint (without it the default muscle
@@ -188,10 +187,7 @@ fn too_heavy_a_hand_load_is_reported_infeasible_not_solved() {
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("glenosim-abd-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    common::scratch("abd", name)
 }
 
 /// Bad study input is an error before any solve: exit code 2, the key or file named.
@@ -211,7 +207,7 @@ fn bad_study_input_is_an_error_before_solving() {
         let scen = dir.join(format!("s{i}.toml"));
         std::fs::write(&scen, text).unwrap();
         let out = dir.join(format!("out{i}"));
-        let o = Command::new(env!("CARGO_BIN_EXE_glenosim")).arg("run").arg(&scen).arg("--out").arg(&out).output().unwrap();
+        let o = glenosim_command().arg("run").arg(&scen).arg("--out").arg(&out).output().unwrap();
         let stderr = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "case {i}: {stderr}");
         assert!(!out.exists(), "case {i}: output written");
@@ -226,11 +222,10 @@ fn bad_study_input_is_an_error_before_solving() {
 /// converges and balances from poses.json alone.
 #[test]
 fn default_study_converges_and_every_pose_balances() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let out = scratch("default");
-    let o = Command::new(env!("CARGO_BIN_EXE_glenosim"))
+    let o = glenosim_command()
         .arg("run")
-        .arg(root.join("scenarios/tsa_abduction.toml"))
+        .arg(repo_path("scenarios/tsa_abduction.toml"))
         .arg("--out")
         .arg(&out)
         .arg("--quiet")

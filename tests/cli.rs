@@ -1,17 +1,15 @@
 //! The command line on bad input: a message naming the file and the key (or line), exit
 //! code 2, no panic and nothing written. And `check` printing the resolved defaults.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-use glenosim::mesh::generator::{generate_cap, CapGeometry, MeshControls};
+use std::path::{Path, PathBuf};
+
+use common::{glenosim, glenosim_command, small_mesh, LOAD};
 use glenosim::mesh::msh_writer::write_msh;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("glenosim-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    common::scratch("cli", name)
 }
 
 /// Runs `glenosim run` on `text`; returns (exit code, stderr, whether the output dir exists).
@@ -19,7 +17,7 @@ fn run_scenario(dir: &Path, text: &str) -> (i32, String, bool) {
     let scenario = dir.join("scenario.toml");
     std::fs::write(&scenario, text).unwrap();
     let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_glenosim")).arg("run").arg(&scenario).arg("--out").arg(&out).output().unwrap();
+    let o = glenosim_command().arg("run").arg(&scenario).arg("--out").arg(&out).output().unwrap();
     (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).into_owned(), out.exists())
 }
 
@@ -34,8 +32,6 @@ fn assert_bad_input(name: &str, text: &str, expected: &[&str]) {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
-
-const LOAD: &str = "[load]\nhead_force_n = [0.0, 0.0, -500.0]\n";
 
 #[test]
 fn bad_scenarios_are_rejected_with_the_key_named() {
@@ -56,16 +52,11 @@ fn an_empty_scenario_file_is_refused_by_run_and_check() {
     let dir = scratch("check-empty");
     let scenario = dir.join("empty.toml");
     std::fs::write(&scenario, "# nothing yet\n").unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_glenosim")).arg("check").arg(&scenario).output().unwrap();
+    let o = glenosim(&[Path::new("check"), &scenario]);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("empty.toml") && stderr.contains("the scenario file is empty"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-fn small_mesh() -> glenosim::mesh::GlenoidMesh {
-    let controls = MeshControls { contact_size_mm: 1.5, fine_radius_mm: 3.0, growth: 1.5, max_size_mm: 3.0 };
-    generate_cap(&CapGeometry { glenoid_radius_mm: 30.0, thickness_mm: 4.0, rim_si_mm: 30.0, rim_ap_mm: 30.0 }, &controls).unwrap()
 }
 
 #[test]
@@ -92,7 +83,7 @@ fn check_prints_every_default() {
     let dir = scratch("check");
     let scenario = dir.join("s.toml");
     std::fs::write(&scenario, LOAD).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_glenosim")).arg("check").arg(&scenario).output().unwrap();
+    let o = glenosim(&[Path::new("check"), &scenario]);
     assert_eq!(o.status.code(), Some(0));
     let stdout = String::from_utf8_lossy(&o.stdout);
     for key in ["head_radius_mm = 24.0", "young_modulus_mpa = 500.0", "poisson_ratio = 0.4", "contact_size_mm = 0.4", "force_tolerance"] {

@@ -2,9 +2,8 @@
 //! response to a tilted load and the convergence of Newton. A coarser mesh than the default
 //! keeps these quick; the accuracy against Hertz and CalculiX is in `validation/`.
 
-use std::path::Path;
+mod common;
 
-use glenosim::scenario::LoadedScenario;
 use glenosim::study::{run_contact_study, ContactStudyResult};
 
 fn run(load: [f64; 3]) -> ContactStudyResult {
@@ -12,8 +11,7 @@ fn run(load: [f64; 3]) -> ContactStudyResult {
         "[mesh]\ncontact_size_mm = 0.6\nfine_radius_mm = 9.0\n[load]\nhead_force_n = [{}, {}, {}]\n",
         load[0], load[1], load[2]
     );
-    let loaded = LoadedScenario::from_str(&text, Path::new("test.toml")).unwrap();
-    run_contact_study(&loaded).unwrap()
+    run_contact_study(&common::scenario(&text)).unwrap()
 }
 
 fn norm(v: [f64; 3]) -> f64 {

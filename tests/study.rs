@@ -8,10 +8,14 @@
 //! columns are built in fixed blocks, so no result depends on the order or the number of
 //! threads the variants ran on.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
+
+use common::{emg_file, glenosim, glenosim_command, output_text};
 
 const STUDY: &str = r#"
 [mesh]
@@ -34,14 +38,7 @@ vary."muscles.remove" = [[], ["supraspinatus"]]
 "#;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("glenosim-study-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn emg_file() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("data/emg_abduction_deltoid_seth2019.csv").display().to_string()
+    common::scratch("study", name)
 }
 
 fn write_study(dir: &Path, text: &str) -> PathBuf {
@@ -50,12 +47,8 @@ fn write_study(dir: &Path, text: &str) -> PathBuf {
     path
 }
 
-fn glenosim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_glenosim")).args(args).output().unwrap()
-}
-
 fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    output_text(o)
 }
 
 /// The unsharded study, run once for all the tests: (its directory, its study file).
@@ -155,7 +148,7 @@ fn an_interrupted_study_keeps_whole_variants_and_completes_when_run_again() {
     let (whole, study) = reference();
     let dir = scratch("interrupt");
     let out = dir.join("out");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_glenosim"))
+    let mut child = glenosim_command()
         .args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "1", "-q"])
         .spawn()
         .unwrap();

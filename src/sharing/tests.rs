@@ -544,42 +544,74 @@ fn central_difference(
 // tolerance, and at this step no active set changed between −ε, 0 and +ε on these problems.
 const FD_STEP: f64 = 1e-3;
 
+/// A random direction in the data of a problem: moment arms by up to 1 mm, q by up to 2 % of |q|,
+/// f_max by up to 5 % (the sizes `FD_STEP` is chosen for).
+struct DataDirection {
+    arms: Vec<[f64; 3]>,
+    q: [f64; 3],
+    fmax: Vec<f64>,
+}
+
+fn random_direction(rng: &mut Rng, o: &Owned) -> DataDirection {
+    let n = o.fmax.len();
+    let arms: Vec<[f64; 3]> = (0..n).map(|_| [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)]).collect();
+    let qn = norm3(o.q);
+    let q = [0, 1, 2].map(|_| 0.02 * qn * rng.uniform(-1.0, 1.0));
+    let fmax: Vec<f64> = o.fmax.iter().map(|f| 0.05 * f * rng.uniform(-1.0, 1.0)).collect();
+    DataDirection { arms, q, fmax }
+}
+
+/// The problem moved by e along `d`.
+fn moved(o: &Owned, e: f64, d: &DataDirection) -> Owned {
+    let mut p = o.clone();
+    for i in 0..p.fmax.len() {
+        for c in 0..3 {
+            p.arms[i][c] += e * d.arms[i][c];
+        }
+        p.fmax[i] += e * d.fmax[i];
+    }
+    for c in 0..3 {
+        p.q[c] += e * d.q[c];
+    }
+    p
+}
+
+/// Sensitivities checked against central differences: the worst relative error, how many
+/// problems were compared and how many skipped (active set changed within the step).
+#[derive(Default)]
+struct FdTally {
+    worst: f64,
+    tested: usize,
+    skipped: usize,
+}
+
+impl FdTally {
+    fn check(&mut self, k: usize, df: &[f64], fd: Option<Vec<f64>>) {
+        match fd {
+            Some(fd) => {
+                let err = rel_diff(df, &fd);
+                assert!(err < 1e-5, "problem {k}: sensitivity off by {err:e}\n df {df:?}\n fd {fd:?}");
+                self.worst = self.worst.max(err);
+                self.tested += 1;
+            }
+            None => self.skipped += 1,
+        }
+    }
+}
+
 #[test]
 fn stress_sensitivity_matches_central_differences() {
     let mut rng = Rng(31);
-    let (mut worst, mut tested, mut skipped) = (0.0f64, 0, 0);
+    let mut tally = FdTally::default();
     for k in 0..150 {
         let o = random_problem(&mut rng, 10, [0.3, 0.6, 0.9][k % 3]);
-        let d_arms: Vec<[f64; 3]> =
-            (0..10).map(|_| [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)]).collect();
-        let qn = norm3(o.q);
-        let d_q = [0, 1, 2].map(|_| 0.02 * qn * rng.uniform(-1.0, 1.0));
-        let d_fmax: Vec<f64> = o.fmax.iter().map(|f| 0.05 * f * rng.uniform(-1.0, 1.0)).collect();
+        let d = random_direction(&mut rng, &o);
         let base = share_stress(&o.view(), QpAlgorithm::NullSpace).unwrap();
-        let df = stress_sensitivity(&o.view(), &base, &d_arms, d_q, &d_fmax, &[], [0.0; 3]).unwrap();
-        let perturbed = |e: f64| {
-            let mut p = o.clone();
-            for i in 0..10 {
-                for c in 0..3 {
-                    p.arms[i][c] += e * d_arms[i][c];
-                }
-                p.fmax[i] += e * d_fmax[i];
-            }
-            for c in 0..3 {
-                p.q[c] += e * d_q[c];
-            }
-            share_stress(&p.view(), QpAlgorithm::NullSpace).unwrap()
-        };
-        match central_difference(perturbed, &base, FD_STEP) {
-            Some(fd) => {
-                let err = rel_diff(&df, &fd);
-                assert!(err < 1e-5, "problem {k}: sensitivity off by {err:e}\n df {df:?}\n fd {fd:?}");
-                worst = worst.max(err);
-                tested += 1;
-            }
-            None => skipped += 1,
-        }
+        let df = stress_sensitivity(&o.view(), &base, &d.arms, d.q, &d.fmax, &[], [0.0; 3]).unwrap();
+        let perturbed = |e: f64| share_stress(&moved(&o, e, &d).view(), QpAlgorithm::NullSpace).unwrap();
+        tally.check(k, &df, central_difference(perturbed, &base, FD_STEP));
     }
+    let FdTally { worst, tested, skipped } = tally;
     println!("stress sensitivity vs central differences: {tested} problems, max relative error {worst:.2e} ({skipped} skipped: active set changed)");
     assert!(tested >= 120);
 }
@@ -587,7 +619,7 @@ fn stress_sensitivity_matches_central_differences() {
 #[test]
 fn emg_sensitivity_matches_central_differences() {
     let mut rng = Rng(32);
-    let (mut worst, mut tested, mut skipped) = (0.0f64, 0, 0);
+    let mut tally = FdTally::default();
     for k in 0..150 {
         let o = random_problem(&mut rng, 10, [0.2, 0.5][k % 2]);
         let targets: Vec<Option<f64>> =
@@ -596,35 +628,12 @@ fn emg_sensitivity_matches_central_differences() {
         let Ok(base) = share_emg(&emg_problem(&o, &targets, untracked), QpAlgorithm::NullSpace) else {
             continue;
         };
-        let d_arms: Vec<[f64; 3]> =
-            (0..10).map(|_| [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)]).collect();
-        let qn = norm3(o.q);
-        let d_q = [0, 1, 2].map(|_| 0.02 * qn * rng.uniform(-1.0, 1.0));
-        let d_full: Vec<f64> = o.fmax.iter().map(|f| 0.05 * f * rng.uniform(-1.0, 1.0)).collect();
-        let df = emg_sensitivity(&emg_problem(&o, &targets, untracked), &base, &d_arms, d_q, &d_full, &[], [0.0; 3]).unwrap();
-        let perturbed = |e: f64| {
-            let mut p = o.clone();
-            for i in 0..10 {
-                for c in 0..3 {
-                    p.arms[i][c] += e * d_arms[i][c];
-                }
-                p.fmax[i] += e * d_full[i];
-            }
-            for c in 0..3 {
-                p.q[c] += e * d_q[c];
-            }
-            share_emg(&emg_problem(&p, &targets, untracked), QpAlgorithm::NullSpace).unwrap()
-        };
-        match central_difference(perturbed, &base, FD_STEP) {
-            Some(fd) => {
-                let err = rel_diff(&df, &fd);
-                assert!(err < 1e-5, "problem {k}: sensitivity off by {err:e}\n df {df:?}\n fd {fd:?}");
-                worst = worst.max(err);
-                tested += 1;
-            }
-            None => skipped += 1,
-        }
+        let d = random_direction(&mut rng, &o);
+        let df = emg_sensitivity(&emg_problem(&o, &targets, untracked), &base, &d.arms, d.q, &d.fmax, &[], [0.0; 3]).unwrap();
+        let perturbed = |e: f64| share_emg(&emg_problem(&moved(&o, e, &d), &targets, untracked), QpAlgorithm::NullSpace).unwrap();
+        tally.check(k, &df, central_difference(perturbed, &base, FD_STEP));
     }
+    let FdTally { worst, tested, skipped } = tally;
     println!("EMG sensitivity vs central differences: {tested} problems, max relative error {worst:.2e} ({skipped} skipped: active set changed)");
     assert!(tested >= 80);
 }
@@ -965,11 +974,7 @@ fn sensitivities_with_the_cone_match_central_differences() {
         let targets: Vec<Option<f64>> =
             (0..n).map(|i| if (i + k) % 3 != 0 { Some(rng.uniform(0.0, 0.6)) } else { None }).collect();
         let untracked = UntrackedTreatment::default();
-        let d_arms: Vec<[f64; 3]> =
-            (0..n).map(|_| [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)]).collect();
-        let qn = norm3(c.o.q);
-        let d_q = [0, 1, 2].map(|_| 0.02 * qn * rng.uniform(-1.0, 1.0));
-        let d_fmax: Vec<f64> = c.o.fmax.iter().map(|f| 0.05 * f * rng.uniform(-1.0, 1.0)).collect();
+        let d = random_direction(&mut rng, &c.o);
         let d_lines: Vec<[f64; 3]> =
             (0..n).map(|_| [rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05)]).collect();
         let on = norm3(c.other);
@@ -988,21 +993,19 @@ fn sensitivities_with_the_cone_match_central_differences() {
         }
         let df = if emg {
             let e = EmgProblem { stability: Some(c.cone()), ..emg_problem(&c.o, &targets, untracked) };
-            emg_sensitivity(&e, &base, &d_arms, d_q, &d_fmax, &d_lines, d_other).unwrap()
+            emg_sensitivity(&e, &base, &d.arms, d.q, &d.fmax, &d_lines, d_other).unwrap()
         } else {
-            stress_sensitivity(&c.view(), &base, &d_arms, d_q, &d_fmax, &d_lines, d_other).unwrap()
+            stress_sensitivity(&c.view(), &base, &d.arms, d.q, &d.fmax, &d_lines, d_other).unwrap()
         };
         let perturbed = |e: f64| {
             let mut p = c.clone();
+            p.o = moved(&c.o, e, &d);
             for i in 0..n {
                 for l in 0..3 {
-                    p.o.arms[i][l] += e * d_arms[i][l];
                     p.lines[i][l] += e * d_lines[i][l];
                 }
-                p.o.fmax[i] += e * d_fmax[i];
             }
             for l in 0..3 {
-                p.o.q[l] += e * d_q[l];
                 p.other[l] += e * d_other[l];
             }
             solve(&p).unwrap()
