@@ -1,9 +1,10 @@
 //! glenosim: a quasi-static solver for anatomic total shoulder arthroplasty.
 //!
 //! A rigid metal humeral head (sphere) is pressed into a linear-elastic polyethylene glenoid
-//! implant by the muscles and external loads. Data flows one way through the modules:
+//! implant by the muscles and external loads. The modules are layered, each importing only
+//! from those after it in this line (ARCHITECTURE.md draws the rows):
 //!
-//! `scenario → geometry, mesh → fe, muscle → contact, sharing → solve → study → output → parametric`
+//! `parametric → output → study → scenario → input → solve → contact, sharing → fe, muscle → mesh, geometry`
 //!
 //! See ARCHITECTURE.md for the codemap and the path one pose takes through the code.
 

@@ -1,6 +1,7 @@
 //! The `glenosim` command line: a thin layer over the library. Parses arguments, calls the
-//! library, prints, maps errors to exit codes (0 success, 2 bad input, 3 a study that
-//! finished with a pose that did not converge, 1 an internal failure).
+//! library, prints, maps errors to the exit codes named in `glenosim::exit_status`
+//! (0 success, 1 an internal failure, 2 bad input, 3 a study that finished with a pose that
+//! did not converge or a variant that failed, 130 stopped by Ctrl-C).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -160,39 +160,6 @@ impl Kinematics {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::frames::{mobl_rest_scapula_orientation, REST_UPWARD_ROTATION_DEG};
-    use crate::geometry::rhythm::OutsideRange;
-    use crate::input::rhythm_csv::mcclure2001;
-
-    fn mcclure() -> ScapularRhythm {
-        mcclure2001(OutsideRange::Linear).unwrap()
-    }
-
-    #[test]
-    fn rest_pose_is_the_mobl_rest_pose() {
-        let p = arm_pose(0.0, 34.45, 0.0, &mcclure()).unwrap();
-        let expect = mobl_rest_scapula_orientation().inverse();
-        assert!((p.humerus_to_scapula.matrix() - expect.matrix()).norm() < 1e-12);
-        assert!((p.glenohumeral_elevation_deg + REST_UPWARD_ROTATION_DEG).abs() < 0.5, "{}", p.glenohumeral_elevation_deg);
-        // gravity points down the thorax, expressed in the scapula frame
-        assert!((p.scapula_to_thorax * p.gravity_dir_scapula + Vector3::y()).norm() < 1e-12);
-    }
-
-    #[test]
-    fn glenohumeral_elevation_grows_with_elevation_and_rotation_is_consistent() {
-        let r = mcclure();
-        let mut prev = -1e9;
-        for t in sweep_angles_deg(0.0, 150.0, 10.0).unwrap() {
-            let p = arm_pose(t, 34.45, 0.0, &r).unwrap();
-            assert!(p.glenohumeral_elevation_deg > prev);
-            prev = p.glenohumeral_elevation_deg;
-            let rec = p.scapula_to_thorax * p.humerus_to_scapula;
-            assert!((rec.matrix() - p.humerus_to_thorax.matrix()).norm() < 1e-12);
-        }
-        // at 150° HT, McClure gives ~70° of upward rotation: GH elevation ≈ 150 − 70 − a bit
-        let p = arm_pose(150.0, 34.45, 0.0, &r).unwrap();
-        assert!(p.glenohumeral_elevation_deg > 70.0 && p.glenohumeral_elevation_deg < 100.0, "{}", p.glenohumeral_elevation_deg);
-    }
 
     #[test]
     fn sweep_is_inclusive_and_validated() {

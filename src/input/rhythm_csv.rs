@@ -100,7 +100,10 @@ pub fn read_str(text: &str, file: &str, outside_range: OutsideRange, key: &str) 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::frames::{mobl_rest_scapula_orientation, REST_UPWARD_ROTATION_DEG};
     use crate::geometry::rhythm::rest_angles;
+    use crate::geometry::{arm_pose, sweep_angles_deg};
+    use nalgebra::Vector3;
 
     #[test]
     fn mcclure_passes_through_its_rows_and_rest_is_its_extrapolation() {
@@ -176,5 +179,32 @@ mod tests {
         let r = read_str(text, "u.csv", OutsideRange::Error, "k").unwrap();
         let (a, _) = r.angles(60.0).unwrap();
         assert!((a.upward_rotation_deg - 20.0).abs() < 1e-12 && (a.internal_rotation_deg - 30.0).abs() < 1e-12);
+    }
+
+    // The McClure rhythm in the arm's poses (`geometry::kinematics`).
+    #[test]
+    fn rest_pose_is_the_mobl_rest_pose() {
+        let p = arm_pose(0.0, 34.45, 0.0, &mcclure2001(OutsideRange::Linear).unwrap()).unwrap();
+        let expect = mobl_rest_scapula_orientation().inverse();
+        assert!((p.humerus_to_scapula.matrix() - expect.matrix()).norm() < 1e-12);
+        assert!((p.glenohumeral_elevation_deg + REST_UPWARD_ROTATION_DEG).abs() < 0.5, "{}", p.glenohumeral_elevation_deg);
+        // gravity points down the thorax, expressed in the scapula frame
+        assert!((p.scapula_to_thorax * p.gravity_dir_scapula + Vector3::y()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn glenohumeral_elevation_grows_with_elevation_and_rotation_is_consistent() {
+        let r = mcclure2001(OutsideRange::Linear).unwrap();
+        let mut prev = -1e9;
+        for t in sweep_angles_deg(0.0, 150.0, 10.0).unwrap() {
+            let p = arm_pose(t, 34.45, 0.0, &r).unwrap();
+            assert!(p.glenohumeral_elevation_deg > prev);
+            prev = p.glenohumeral_elevation_deg;
+            let rec = p.scapula_to_thorax * p.humerus_to_scapula;
+            assert!((rec.matrix() - p.humerus_to_thorax.matrix()).norm() < 1e-12);
+        }
+        // at 150° HT, McClure gives ~70° of upward rotation: GH elevation ≈ 150 − 70 − a bit
+        let p = arm_pose(150.0, 34.45, 0.0, &r).unwrap();
+        assert!(p.glenohumeral_elevation_deg > 70.0 && p.glenohumeral_elevation_deg < 100.0, "{}", p.glenohumeral_elevation_deg);
     }
 }

@@ -58,12 +58,13 @@ pub fn moment_about(loads: &[(Vector3<f64>, Vector3<f64>)], head_centre_mm: Vect
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::{arm_pose, OutsideRange};
-    use crate::input::rhythm_csv::mcclure2001;
+    use crate::geometry::{arm_pose, ScapularRhythm};
 
     #[test]
     fn weight_points_down_and_its_moment_peaks_near_horizontal_arm() {
-        let r = mcclure2001(OutsideRange::Linear).unwrap();
+        // The weight's moment about the head centre depends on the humerus against gravity
+        // (humerothoracic elevation) only, not on the scapula: any rhythm will do (Inman's 2:1).
+        let r = ScapularRhythm::constant_ratio(2.0).unwrap();
         let c = Vector3::new(1.0, 2.0, 3.0);
         let mut best = (0.0, 0.0);
         for t in (0..=150).step_by(5) {
