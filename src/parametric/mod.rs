@@ -28,11 +28,11 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::output::study::{read_manifest, read_variant_record};
-use crate::study::records::{method_summaries, StudyManifest, VariantRecord, VariantStatus};
 use crate::output::{write_abduction_outputs, write_atomic};
 use crate::scenario::study::{fingerprint, plan, Variant};
 use crate::scenario::LoadedScenario;
 use crate::study::abduction::{run_abduction_on, setup, AbductionSetup, SweepControl};
+use crate::study::records::{method_summaries, StudyManifest, VariantRecord, VariantStatus};
 use crate::study::{cap_geometry, mesh_controls, prepare_implant, StudyError};
 
 /// A study ready to run: its variants, each checked (`abduction::setup`) before any solve.
