@@ -4,6 +4,7 @@
 //! cargo run --release --example muscle_table                       # default sweep (0–150°, McClure 2001)
 //! cargo run --release --example muscle_table -- --rotations R.csv  # given glenohumeral rotations
 //! cargo run --release --example muscle_table -- --timing           # time all ten units at one pose
+//! cargo run --release --example muscle_table -- --dump-rotations R.csv  # write the default sweep's GH rotations
 //! options: --head-radius-mm 24  --translate-mm dx,dy,dz  --muscles FILE.toml (a set of
 //!          [[muscle]] tables instead of the default units, e.g. data/muscles_mobl_arms.toml)
 //! ```
@@ -39,6 +40,7 @@ fn main() {
     let mut head_radius_mm = 24.0;
     let mut translate = Vector3::zeros();
     let mut muscles: Option<String> = None;
+    let mut dump: Option<String> = None;
     let mut i = 0;
     while i < args.len() {
         let next = |i: usize| args.get(i + 1).cloned().unwrap_or_else(|| fail(format!("{} needs a value", args[i])));
@@ -48,6 +50,10 @@ fn main() {
                 i += 1;
             }
             "--timing" => timing = true,
+            "--dump-rotations" => {
+                dump = Some(next(i));
+                i += 1;
+            }
             "--muscles" => {
                 muscles = Some(next(i));
                 i += 1;
@@ -99,6 +105,17 @@ fn main() {
         }
         let per = t0.elapsed().as_secs_f64() / n as f64;
         println!("all {} units at one pose (with derivatives): {:.2} µs per call (checksum {sink:.3})", units.len(), per * 1e6);
+        return;
+    }
+
+    if let Some(path) = &dump {
+        let mut text = String::from("label,r00,r01,r02,r10,r11,r12,r20,r21,r22\n");
+        for p in kin.poses().unwrap_or_else(|e| fail(e.to_string())) {
+            let m = p.humerus_to_scapula.matrix();
+            let row: Vec<String> = (0..9).map(|k| format!("{:.12}", m[(k / 3, k % 3)])).collect();
+            text.push_str(&format!("{},{}\n", p.elevation_deg, row.join(",")));
+        }
+        std::fs::write(path, text).unwrap_or_else(|e| fail(format!("{path}: {e}")));
         return;
     }
 

@@ -41,16 +41,18 @@ fn rel(a: Matrix3<f64>, b: Matrix3<f64>, floor: f64) -> f64 {
 
 #[test]
 fn default_units_build_with_the_expected_wraps() {
+    // data/muscles_default.toml: every unit wraps the implant head itself (offset 0), the deltoid
+    // included (validation/muscle_audit/README.md)
     let units = default_units().unwrap();
-    assert_eq!(units.len(), 10);
+    assert_eq!(units.len(), 11);
     for u in &units {
-        assert!(matches!(u.wrap, Some(WrapSurface::HumeralHead { .. })), "{}", u.name);
+        assert!(matches!(u.wrap, Some(WrapSurface::HumeralHead { radius_offset_mm }) if radius_offset_mm == 0.0), "{}", u.name);
         assert!(!u.scapula_points_mm.is_empty() && !u.humerus_points_mm.is_empty());
     }
     let c = reference_head_centre_mm();
     let p = &poses()[0];
-    let s = evaluate(&units[1], p, c, HEAD_MM);
-    assert!(s.flags.humerus_point_lifted, "SUBSC-P1 lies inside the 24 mm head");
+    let tm = units.iter().find(|u| u.name == "teres_minor").unwrap();
+    assert!(evaluate(tm, p, c, HEAD_MM).flags.humerus_point_lifted, "TeresMinor2-P2 lies 23.7 mm from the GH centre, inside the 24 mm head");
 }
 
 #[test]
@@ -211,12 +213,12 @@ fn abduction_moment_arms_have_the_expected_signs() {
         -evaluate(u, p, c, HEAD_MM).moment_arm_mm.x // abduction = rotation about −x (scapula frame)
     };
     assert!(abd("deltoid_middle") > 20.0);
-    assert!(abd("supraspinatus") > 10.0);
+    assert!(abd("supraspinatus_anterior") > 10.0);
 }
 
 #[test]
 fn passive_force_and_cylinder_wraps_work() {
-    let mut cfg: MuscleUnitConfig = default_muscles().unwrap()[8].clone(); // deltoid_middle
+    let mut cfg: MuscleUnitConfig = default_muscles().unwrap().into_iter().find(|u| u.name == "deltoid_middle").unwrap();
     cfg.name = "cyl".into();
     cfg.wrap = vec![WrapConfig::Cylinder {
         body: Body::Humerus,

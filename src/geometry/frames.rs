@@ -55,6 +55,19 @@
 //! plane and the medial border) and of the EPFL values above. One bone: inter-subject SD of version
 //! and inclination is ~4–5°, which the scenario offsets are there to explore.
 //!
+//! **Thoracoscapular model (TSM) frames** (Seth et al. 2019, as modified by Belli et al. 2023;
+//! file `TSM_subject_noWeight.osim`, CC BY 4.0). Its scapula body frame is not anatomical either;
+//! the file carries the ISB landmarks as markers on the scapula (`aa`, `ts`, `ai`), so the ISB axes
+//! are built from them as Wu et al. 2005 define them: z from TS to AA, x perpendicular to the plane
+//! (AI, AA, TS) pointing forward, y = z × x (upward). Their directions in the TSM scapula frame
+//! are the columns of R_tsm ([`tsm_isb_scapula_axes`]). A TSM scapula point p goes to glenosim as
+//! p_glenosim = R_tsmᵀ (p − g_tsm) + c₀, with g_tsm the TSM GH centre (joint `GlenoHumeral` offset
+//! in the scapula) and c₀ the seated head centre ([`reference_head_centre_mm`]): the two models' GH
+//! centres coincide, so the implant head and glenoid sit where they sit for every unit set. The TSM
+//! humerus frame has its origin at the GH centre (marker `HumHead_Center` = 0) and axes within 2.8°
+//! of its own ISB humerus axes (from `EpL`, `EpM`); the MoBL-ARMS humerus frame glenosim uses is
+//! within ~3° of ISB too, so TSM humerus points are used as they are.
+//!
 //! *Offsets.* `implant.version_deg` and `implant.inclination_deg` are offsets from the anatomical
 //! orientation, applied in the anatomical glenoid frame: R_g = R_anat · R_y(version) ·
 //! R_x(−inclination), R_anat = R_y(18.15°) · R_x(3.34°) (columns = glenoid axes in the scapula
@@ -83,6 +96,14 @@ pub const REST_POSTERIOR_TILT_DEG: f64 = 3.325 - 10.775 * (4.65 - 3.325) / (25.0
 pub const MOBL_GH_CENTRE_IN_MOBL_SCAPULA_MM: [f64; 3] = [-9.55, -34.0, 9.0];
 /// MoBL-ARMS scapula origin in its clavicle frame, mm (joint `unrotscap` offset).
 pub const MOBL_SCAPULA_ORIGIN_IN_MOBL_CLAVICLE_MM: [f64; 3] = [-14.33, 20.07, 135.535];
+/// TSM scapula marker `aa` (angulus acromialis), mm in the TSM scapula frame.
+pub const TSM_AA_MM: [f64; 3] = [-22.931306390131256, 6.7439046663612546, 22.019005620279336];
+/// TSM scapula marker `ts` (trigonum spinae), mm in the TSM scapula frame.
+pub const TSM_TS_MM: [f64; 3] = [-72.045817542735952, -2.027704925172178, -85.861845694641711];
+/// TSM scapula marker `ai` (angulus inferior), mm in the TSM scapula frame.
+pub const TSM_AI_MM: [f64; 3] = [-100.58599675087102, -112.2220202533777, -86.944092274147275];
+/// TSM GH centre in its scapula frame, mm (joint `GlenoHumeral`, frame `scapula_offset`).
+pub const TSM_GH_CENTRE_IN_TSM_SCAPULA_MM: [f64; 3] = [-8.3245245186914282, -32.770446729409215, 8.5935842954960595];
 /// Head radius with which the glenoid's position on the bone is defined, mm (default head).
 pub const GLENOID_REFERENCE_HEAD_RADIUS_MM: f64 = 24.0;
 /// Anatomical glenoid version in the ISB scapula frame, degrees, + anterior of TS → AA
@@ -120,6 +141,26 @@ pub fn clavicle_point_from_mobl(p_mobl_clavicle_mm: Vector3<f64>) -> Vector3<f64
 /// A MoBL-ARMS clavicle-frame direction in the glenosim scapula frame.
 pub fn clavicle_vector_from_mobl(v: Vector3<f64>) -> Vector3<f64> {
     scapula_vector_from_mobl(v)
+}
+
+/// R_tsm: the ISB scapula axes (columns) in the TSM scapula frame, from its `aa`, `ts`, `ai`
+/// markers (Wu et al. 2005): z = (AA − TS)/|AA − TS|, x ∝ (TS − AI) × (AA − AI), y = z × x.
+pub fn tsm_isb_scapula_axes() -> Rotation3<f64> {
+    let (aa, ts, ai) = (Vector3::from(TSM_AA_MM), Vector3::from(TSM_TS_MM), Vector3::from(TSM_AI_MM));
+    let z = (aa - ts).normalize();
+    let x = (ts - ai).cross(&(aa - ai)).normalize();
+    let y = z.cross(&x);
+    Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, z]))
+}
+
+/// A TSM scapula-frame point (mm) in the glenosim scapula frame: R_tsmᵀ (p − g_tsm) + c₀.
+pub fn scapula_point_from_tsm(p_tsm_mm: Vector3<f64>) -> Vector3<f64> {
+    scapula_vector_from_tsm(p_tsm_mm - Vector3::from(TSM_GH_CENTRE_IN_TSM_SCAPULA_MM)) + reference_head_centre_mm()
+}
+
+/// A TSM scapula-frame direction in the glenosim scapula frame.
+pub fn scapula_vector_from_tsm(v_tsm: Vector3<f64>) -> Vector3<f64> {
+    tsm_isb_scapula_axes().inverse() * v_tsm
 }
 
 /// The MoBL-ARMS GH centre in the glenosim scapula frame, mm: where the default head
@@ -241,6 +282,33 @@ mod tests {
         let p = Vector3::new(1.0, 2.0, 3.0);
         assert!((g.point_to_glenoid(g.point_to_scapula(p)) - p).norm() < 1e-12);
         assert!(g.head_translation_mm(g.seated_head_centre_mm(26.0), 26.0).norm() < 1e-12);
+    }
+
+    #[test]
+    fn tsm_conversion_puts_its_landmarks_on_the_isb_axes() {
+        // R_tsm is a proper rotation
+        let r = tsm_isb_scapula_axes();
+        assert!((r.matrix() * r.matrix().transpose() - nalgebra::Matrix3::identity()).norm() < 1e-12);
+        assert!((r.matrix().determinant() - 1.0).abs() < 1e-12);
+        // in glenosim axes TS → AA runs along +z, AI lies in the y-z plane below, and the frame faces forward:
+        // the definitions of Wu et al. 2005, checked on the converted landmarks
+        let (aa, ts, ai) = (
+            scapula_point_from_tsm(Vector3::from(TSM_AA_MM)),
+            scapula_point_from_tsm(Vector3::from(TSM_TS_MM)),
+            scapula_point_from_tsm(Vector3::from(TSM_AI_MM)),
+        );
+        let za = (aa - ts).normalize();
+        assert!((za - Vector3::z()).norm() < 1e-12, "{za}");
+        assert!((ai - ts).x.abs() < 1e-9 && (ai - ts).y < -100.0, "{}", ai - ts);
+        // the TSM GH centre lands on the seated head centre
+        let g = scapula_point_from_tsm(Vector3::from(TSM_GH_CENTRE_IN_TSM_SCAPULA_MM));
+        assert!((g - reference_head_centre_mm()).norm() < 1e-12);
+        // numbers printed by the OpenSim model (validation/muscle_audit/audit.py, tsm_isb_axes): x column
+        assert!((r * Vector3::x() - Vector3::new(0.89309732, -0.22749938, -0.38809948)).norm() < 1e-7);
+        // lengths are preserved
+        let p = Vector3::new(-42.7, 1.3, -66.1);
+        let q = Vector3::new(17.1, -6.3, 9.9);
+        assert!(((scapula_point_from_tsm(p) - scapula_point_from_tsm(q)).norm() - (p - q).norm()).abs() < 1e-12);
     }
 
     #[test]

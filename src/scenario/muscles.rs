@@ -2,7 +2,9 @@
 //!
 //! ```toml
 //! [muscles]
-//! include_defaults = true            # start from the ten default units (data/muscles_default.toml)
+//! include_defaults = true            # start from the default units of `set`
+//! set = "tsm"                        # "tsm": the 11 thoracoscapular-model units (data/muscles_default.toml);
+//!                                    # "mobl_arms": the former 10 MoBL-ARMS units (data/muscles_mobl_arms.toml)
 //! remove = ["supraspinatus"]         # take units out by name
 //! passive_force = false              # add the passive fibre force (off, as in the reference model)
 //!
@@ -37,21 +39,42 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::geometry::frames::{clavicle_point_from_mobl, clavicle_vector_from_mobl, scapula_point_from_mobl, scapula_vector_from_mobl};
+use crate::geometry::frames::{
+    clavicle_point_from_mobl, clavicle_vector_from_mobl, scapula_point_from_mobl, scapula_point_from_tsm, scapula_vector_from_mobl,
+    scapula_vector_from_tsm,
+};
 pub use crate::muscle::force_length::default_thelen_shape_factor;
 use crate::muscle::unit::{Bone, MuscleUnit, WrapSurface};
 use crate::muscle::ForceLength;
 
-/// The default ten units, TOML text (MoBL-ARMS-derived; its own licence notice inside).
+/// The default units, TOML text (copied from the thoracoscapular model, CC BY 4.0; notice inside).
 pub const DEFAULT_MUSCLES_TOML: &str = include_str!("../../data/muscles_default.toml");
+/// The MoBL-ARMS-derived units, TOML text (non-commercial licence; notice inside).
+pub const MOBL_ARMS_MUSCLES_TOML: &str = include_str!("../../data/muscles_mobl_arms.toml");
+
+/// `[muscles] set`: which built-in unit set `include_defaults` starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MuscleSet {
+    /// The thoracoscapular model's geometry (Seth et al. 2019; Belli et al. 2023): 11 units with
+    /// its split cuff (data/muscles_default.toml). Why it is the default:
+    /// validation/muscle_audit/README.md.
+    #[default]
+    Tsm,
+    /// The MoBL-ARMS 4.1 geometry, ten units (data/muscles_mobl_arms.toml), the default before.
+    MoblArms,
+}
 
 /// `[muscles]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MusclesConfig {
-    /// Start from the default ten units. Default `true`.
+    /// Start from the units of `set`. Default `true`.
     #[serde(default = "default_include_defaults")]
     pub include_defaults: bool,
+    /// The built-in set the defaults come from. Default `"tsm"`.
+    #[serde(default)]
+    pub set: MuscleSet,
     /// Names of units to take out (after defaults and `[[muscle]]` tables are merged).
     #[serde(default)]
     pub remove: Vec<String>,
@@ -62,7 +85,7 @@ pub struct MusclesConfig {
 
 impl Default for MusclesConfig {
     fn default() -> Self {
-        Self { include_defaults: default_include_defaults(), remove: Vec::new(), passive_force: false }
+        Self { include_defaults: default_include_defaults(), set: MuscleSet::default(), remove: Vec::new(), passive_force: false }
     }
 }
 
@@ -141,6 +164,10 @@ pub enum PointFrame {
     Glenosim,
     /// MoBL-ARMS 4.1 body frames, converted with the documented rest transform.
     MoblArms,
+    /// Thoracoscapular-model (TSM) body frames: scapula points converted to the ISB axes of its
+    /// aa/ts/ai markers with its GH centre on the seated head centre; humerus points (relative to
+    /// its GH centre) as they are. Scapula and humerus only.
+    Tsm,
 }
 
 /// A wrap surface of the joint-crossing segment.
@@ -233,9 +260,17 @@ pub fn parse_muscle_tables(text: &str, source_name: &str) -> Result<Vec<MuscleUn
         .map_err(|e| MuscleConfigError::Parse { source_name: source_name.to_string(), message: e.to_string() })
 }
 
-/// The ten default units (data/muscles_default.toml, included in the binary).
+/// The default units (data/muscles_default.toml, included in the binary).
 pub fn default_muscles() -> Result<Vec<MuscleUnitConfig>, MuscleConfigError> {
-    parse_muscle_tables(DEFAULT_MUSCLES_TOML, "data/muscles_default.toml")
+    set_muscles(MuscleSet::default())
+}
+
+/// The units of a built-in set (included in the binary).
+pub fn set_muscles(set: MuscleSet) -> Result<Vec<MuscleUnitConfig>, MuscleConfigError> {
+    match set {
+        MuscleSet::Tsm => parse_muscle_tables(DEFAULT_MUSCLES_TOML, "data/muscles_default.toml"),
+        MuscleSet::MoblArms => parse_muscle_tables(MOBL_ARMS_MUSCLES_TOML, "data/muscles_mobl_arms.toml"),
+    }
 }
 
 /// The units a scenario uses: the defaults (if `include_defaults`), each replaced by a
@@ -249,7 +284,7 @@ pub fn resolve_muscle_units(
             return Err(MuscleConfigError::DuplicateName { name: u.name.clone() });
         }
     }
-    let mut units: Vec<MuscleUnitConfig> = if muscles.include_defaults { default_muscles()? } else { Vec::new() };
+    let mut units: Vec<MuscleUnitConfig> = if muscles.include_defaults { set_muscles(muscles.set)? } else { Vec::new() };
     for u in listed {
         match units.iter_mut().find(|v| v.name == u.name) {
             Some(slot) => *slot = u.clone(),
@@ -286,7 +321,14 @@ fn point_on_scapula(unit: &str, key: &str, p: &PointConfig) -> Result<Vector3<f6
     match (p.body, p.frame) {
         (Body::Scapula, PointFrame::Glenosim) => Ok(v),
         (Body::Scapula, PointFrame::MoblArms) => Ok(scapula_point_from_mobl(v)),
+        (Body::Scapula, PointFrame::Tsm) => Ok(scapula_point_from_tsm(v)),
         (Body::Clavicle, PointFrame::MoblArms) => Ok(clavicle_point_from_mobl(v)),
+        (Body::Clavicle, PointFrame::Tsm) => Err(bad(
+            unit,
+            key,
+            "clavicle points cannot be given in frame = \"tsm\"; convert them to the TSM scapula frame at a pose \
+             and give them on the scapula",
+        )),
         (Body::Clavicle, PointFrame::Glenosim) => Err(bad(
             unit,
             key,
@@ -361,8 +403,9 @@ pub fn muscle_unit(cfg: &MuscleUnitConfig, passive_force: bool) -> Result<Muscle
                 (Body::Humerus, _) => (Bone::Humerus, c, a),
                 (Body::Scapula, PointFrame::Glenosim) => (Bone::Scapula, c, a),
                 (Body::Scapula, PointFrame::MoblArms) => (Bone::Scapula, scapula_point_from_mobl(c), scapula_vector_from_mobl(a)),
+                (Body::Scapula, PointFrame::Tsm) => (Bone::Scapula, scapula_point_from_tsm(c), scapula_vector_from_tsm(a)),
                 (Body::Clavicle, PointFrame::MoblArms) => (Bone::Scapula, clavicle_point_from_mobl(c), clavicle_vector_from_mobl(a)),
-                (Body::Clavicle, PointFrame::Glenosim) => {
+                (Body::Clavicle, PointFrame::Glenosim | PointFrame::Tsm) => {
                     return Err(bad(name, "wrap[0].frame", "clavicle surfaces need frame = \"mobl_arms\""))
                 }
             };
@@ -413,7 +456,7 @@ pub fn muscle_units(muscles: &MusclesConfig, listed: &[MuscleUnitConfig]) -> Res
         .collect()
 }
 
-/// The ten default units (data/muscles_default.toml), passive force off.
+/// The default units (data/muscles_default.toml, the thoracoscapular-model set), passive force off.
 pub fn default_units() -> Result<Vec<MuscleUnit>, MuscleConfigError> {
     muscle_units(&MusclesConfig::default(), &[])
 }
@@ -423,8 +466,31 @@ mod tests {
     use super::*;
 
     #[test]
-    fn default_file_has_the_ten_units_in_order() {
+    fn default_file_has_the_eleven_tsm_units_in_order() {
         let units = default_muscles().unwrap();
+        let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "subscapularis_superior",
+                "subscapularis_middle",
+                "subscapularis_inferior",
+                "supraspinatus_anterior",
+                "supraspinatus_posterior",
+                "infraspinatus_superior",
+                "infraspinatus_inferior",
+                "teres_minor",
+                "deltoid_anterior",
+                "deltoid_middle",
+                "deltoid_posterior"
+            ]
+        );
+    }
+
+    #[test]
+    fn mobl_arms_set_keeps_its_ten_units() {
+        let cfg = MusclesConfig { set: MuscleSet::MoblArms, ..Default::default() };
+        let units = resolve_muscle_units(&cfg, &[]).unwrap();
         let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
         assert_eq!(
             names,
@@ -445,10 +511,10 @@ mod tests {
 
     #[test]
     fn remove_takes_units_out_and_unknown_names_are_errors() {
-        let cfg = MusclesConfig { remove: vec!["supraspinatus".into()], ..Default::default() };
+        let cfg = MusclesConfig { remove: vec!["supraspinatus_anterior".into()], ..Default::default() };
         let units = resolve_muscle_units(&cfg, &[]).unwrap();
-        assert_eq!(units.len(), 9);
-        assert!(units.iter().all(|u| u.name != "supraspinatus"));
+        assert_eq!(units.len(), 10);
+        assert!(units.iter().all(|u| u.name != "supraspinatus_anterior"));
         let cfg = MusclesConfig { remove: vec!["supraspinatis".into()], ..Default::default() };
         let e = resolve_muscle_units(&cfg, &[]).unwrap_err();
         assert!(e.to_string().contains("supraspinatis"), "{e}");
@@ -459,7 +525,7 @@ mod tests {
         let mut u = default_muscles().unwrap()[3].clone();
         u.pcsa_cm2 = 1.0;
         let units = resolve_muscle_units(&MusclesConfig::default(), &[u.clone()]).unwrap();
-        assert_eq!(units.len(), 10);
+        assert_eq!(units.len(), 11);
         assert_eq!(units[3], u);
         let e = resolve_muscle_units(&MusclesConfig::default(), &[u.clone(), u]).unwrap_err();
         assert!(matches!(e, MuscleConfigError::DuplicateName { .. }));
@@ -483,16 +549,17 @@ max_force = 3.0
 
     #[test]
     fn bad_unit_tables_name_unit_and_key() {
-        let mut cfg = default_muscles().unwrap()[3].clone();
+        let unit = |name: &str| default_muscles().unwrap().into_iter().find(|u| u.name == name).unwrap();
+        let mut cfg = unit("supraspinatus_anterior");
         cfg.pcsa_cm2 = -1.0;
         let e = muscle_unit(&cfg, false).unwrap_err().to_string();
-        assert!(e.contains("supraspinatus") && e.contains("pcsa_cm2"), "{e}");
-        let mut cfg = default_muscles().unwrap()[3].clone();
+        assert!(e.contains("supraspinatus_anterior") && e.contains("pcsa_cm2"), "{e}");
+        let mut cfg = unit("deltoid_middle"); // one scapula via point
         cfg.via[0].body = Body::Humerus;
-        cfg.via.push(default_muscles().unwrap()[3].origin.clone());
+        cfg.via.push(cfg.origin.clone());
         let e = muscle_unit(&cfg, false).unwrap_err().to_string();
         assert!(e.contains("via[1]"), "{e}");
-        let mut cfg = default_muscles().unwrap()[3].clone();
+        let mut cfg = unit("supraspinatus_anterior");
         cfg.insertion.body = Body::Scapula;
         assert!(muscle_unit(&cfg, false).unwrap_err().to_string().contains("insertion"));
     }
