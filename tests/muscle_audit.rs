@@ -8,11 +8,10 @@
 //! the GH centre), where the models use their own head surfaces: the TSM's spheres `hhead`
 //! (25.3 mm, centre 6.1 mm from the GH centre) and `hheadsupraTminor` (24.2 mm, 4.8 mm off) and
 //! the `hheadInfra` ellipsoid; moving a wrap sphere by e changes a wrapped moment arm by up to |e|,
-//! so ~5–6 mm. Exceptions, each with its measured size (audit README) and cause:
+//! so ~5–6 mm. The deltoid wraps the implant head where the TSM's line passes through the humeral
+//! head (its `deltsca` ellipsoid is fixed to the scapula); measured ≤ 3.4 mm. Exceptions, each with its measured size (audit README) and cause:
 //! - TSM `supraspinatus_posterior` at 0° and 30°: 9.6 and 5.7 mm. TSM's off-centre sphere lets
 //!   the path leave the head where glenosim's centred one still wraps it. 10 mm.
-//! - TSM `deltoid_anterior` at 0°: 6.4 mm (flexion). The TSM's scapula-fixed `deltsca` ellipsoid
-//!   touches the path at low elevation; glenosim's deltoid is straight. 7 mm.
 //! - MoBL-ARMS `deltoid_middle`: up to 23.9 mm. glenosim leaves out the module6_7 file's clavicle
 //!   `MovingPathPoint` (validation/opensim/README.md). 25 mm: pinned as a known disagreement.
 //! - MoBL-ARMS `subscapularis_middle`: up to 13.4 mm (flexion). glenosim drops the SUBSC-P2 via
@@ -55,7 +54,6 @@ const COPIES: [(&str, &str, &str); 18] = [
 fn tolerance_mm(model: &str, unit: &str, elevation_deg: f64) -> f64 {
     match (model, unit) {
         ("tsm", "supraspinatus_posterior") if elevation_deg <= 30.0 => 10.0,
-        ("tsm", "deltoid_anterior") if elevation_deg <= 0.0 => 7.0,
         ("mobl_arms", "deltoid_middle") => 25.0,
         ("mobl_arms", "subscapularis_middle") => 14.0,
         _ => 5.0,

@@ -14,10 +14,13 @@ Rules (each is also written next to the numbers in the TOML):
 - wrap: glenosim allows one wrap surface on the joint-crossing segment. Cuff: the implant head (offset 0); it
   replaces the TSM humeral-head spheres hhead (25.3 mm) and hheadsupraTminor (24.2 mm) and the hheadInfra
   ellipsoid, all within 1-6 mm of the GH centre; the scapula-fixed cylinders Infra and Subscapuralis (where the
-  muscle belly passes the scapular neck, on the scapula side of the path) are left out. Deltoid: the TSM's
-  scapula-fixed ellipsoid `deltsca` becomes a scapula-fixed cylinder along the ellipsoid's longest axis
-  (--deltoid-wrap cylinder; radius = the mean of the two other semi-axes), or the implant head + 6 mm
-  (--deltoid-wrap head), or nothing (none, the default: the TSM ellipsoid barely touches the path and the cylinder not at all, see the README); validation/muscle_audit/README.md gives the agreement of each;
+  muscle belly passes the scapular neck, on the scapula side of the path) are left out. Deltoid: the TSM wraps
+  it over `deltsca`, an ellipsoid fixed to the scapula, which barely touches the path: the TSM deltoid's line
+  passes 11-16 mm from the GH centre at 0-20 deg of elevation, i.e. through the humeral head. Here it wraps over
+  the implant head (--deltoid-wrap head, the default, offset 0 mm), so that it cannot pass through the head: the
+  moment arms stay within 3.5 mm of the TSM's (validation/muscle_audit/README.md). Alternatives for comparison:
+  a scapula-fixed cylinder along the ellipsoid's longest axis, radius = mean of the other two semi-axes
+  (--deltoid-wrap cylinder; it never touches the path), or a straight deltoid (none, = the TSM within 4.6 mm);
 - PCSA: Garner & Pandy (EPFL data, shared reference pcsa_fmax_summary.csv) per muscle, shared between the TSM parts
   of a muscle in proportion to their TSM max_isometric_force; specific tension 33 N/cm2 (EPFL Fmax0/PCSA0);
 - fibre parameters: the TSM ones (optimal fibre length, tendon slack length, pennation), consistent with the copied
@@ -73,7 +76,9 @@ def floats(text):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--deltoid-wrap", choices=["cylinder", "head", "none"], default="none")
+    ap.add_argument("--deltoid-wrap", choices=["cylinder", "head", "none"], default="head")
+    ap.add_argument("--deltoid-head-offset-mm", type=float, default=0.0,
+                    help="with --deltoid-wrap head: added to the implant head radius, mm")
     ap.add_argument("--out", default=os.path.join(REPO, "data", "muscles_default.toml"))
     args = ap.parse_args()
 
@@ -169,8 +174,11 @@ def main():
                              f'{c[1]:.3f}, {c[2]:.3f}], axis = [{a[0]:.5f}, {a[1]:.5f}, {a[2]:.5f}], '
                              f'radius_mm = {cyl_radius:.3f} }}]')
             elif args.deltoid_wrap == "head":
-                lines.append("# TSM wraps over the scapula-fixed ellipsoid deltsca; here the implant head + 6 mm")
-                lines.append('wrap = [{ kind = "humeral_head", radius_offset_mm = 6.0 }]')
+                off = args.deltoid_head_offset_mm
+                lines.append(f"# TSM wraps over the scapula-fixed ellipsoid deltsca, which barely touches the path (its line then")
+                lines.append(f"# passes through the humeral head at 0-20 deg); here the implant head + {off:g} mm, which it cannot")
+                lines.append("# pass through (moment arms within 3.5 mm of the TSM's: validation/muscle_audit/README.md)")
+                lines.append(f'wrap = [{{ kind = "humeral_head", radius_offset_mm = {off:.1f} }}]')
             else:
                 lines.append("# TSM wraps over the scapula-fixed ellipsoid deltsca; here no wrap (straight)")
         else:
