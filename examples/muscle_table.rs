@@ -3,7 +3,7 @@
 //! ```text
 //! cargo run --release --example muscle_table                       # default sweep (0–150°, McClure 2001)
 //! cargo run --release --example muscle_table -- --rotations R.csv  # given glenohumeral rotations
-//! cargo run --release --example muscle_table -- --timing           # time all ten units at one pose
+//! cargo run --release --example muscle_table -- --timing           # time all units at one pose
 //! cargo run --release --example muscle_table -- --dump-rotations R.csv  # write the default sweep's GH rotations
 //! options: --head-radius-mm 24  --translate-mm dx,dy,dz  --muscles FILE.toml (a set of
 //!          [[muscle]] tables instead of the default units, e.g. data/muscles_mobl_arms.toml)

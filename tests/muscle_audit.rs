@@ -123,7 +123,7 @@ fn moment_arms_agree_with_opensim_on_the_model_they_copy() {
 fn supraspinatus_of_the_default_set_compresses_the_joint_as_in_the_tsm() {
     // The audit's main finding: the TSM supraspinatus parts run within ~15° of the glenoid normal
     // (compression share −d·n > 0.96 at every pinned pose, opensim_pins.csv), as Ackland & Pandy
-    // 2009 (J Anat 215:184) find for the anterior supraspinatus; the MoBL-ARMS one runs 52–73° off.
+    // 2009 (J Anat 215:184) find for the anterior supraspinatus; the MoBL-ARMS one runs 50–80° off.
     let rot = rotations();
     let base = Kinematics::from_config(&KinematicsConfig::default(), Path::new(".")).unwrap().pose(0.0).unwrap();
     let n = GlenoidFrame::new(0.0, 0.0).unwrap().normal();

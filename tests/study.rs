@@ -34,7 +34,7 @@ report = false
 [study]
 vary."implant.glenoid_radius_mm" = [28.0, 30.0]
 vary."implant.version_deg" = [-5.0, 5.0]
-vary."muscles.remove" = [[], ["supraspinatus"]]
+vary."muscles.remove" = [[], ["supraspinatus_anterior"]]
 "#;
 
 fn scratch(name: &str) -> PathBuf {
@@ -77,11 +77,11 @@ fn the_whole_study_has_a_row_per_variant_method_and_pose() {
     assert!(header.starts_with("variant,implant.glenoid_radius_mm,implant.version_deg,muscles.remove,method,elevation_deg,"), "{header}");
     // 8 variants × 2 methods × 4 elevations.
     assert_eq!(lines.clone().count(), 64);
-    // The tear removes the supraspinatus: its force column is empty in those rows.
-    let col = header.split(',').position(|h| h == "force_supraspinatus_n").unwrap();
+    // The tear removes the anterior supraspinatus: its force column is empty in those rows.
+    let col = header.split(',').position(|h| h == "force_supraspinatus_anterior_n").unwrap();
     for line in lines {
         let cells: Vec<&str> = line.split(',').collect();
-        assert_eq!(cells[3] == "[supraspinatus]", cells[col].is_empty(), "{line}");
+        assert_eq!(cells[3] == "[supraspinatus_anterior]", cells[col].is_empty(), "{line}");
         assert_eq!(cells[6], "converged", "{line}");
     }
     let summary = read(&out.join("study_summary.csv"));

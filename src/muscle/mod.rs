@@ -34,13 +34,13 @@
 //! **Force capacity.** F_max = k · f_l(l̃) · PCSA with l̃ from the rigid-tendon fibre length
 //! ([`force_length`]); optional passive F_p = k · f_p(l̃) · PCSA.
 //!
-//! **Default units** (data/muscles_default.toml): MoBL-ARMS 4.1 geometry (Saul et al. 2015;
-//! McFarland et al. 2019; non-commercial licence), Garner & Pandy PCSA (EPFL data), 33 N/cm².
-//! Three-part subscapularis and infraspinatus: origins spread along the scapula's superior
-//! axis (rule in the data file and `validation/opensim/derive_split_origins.py`), PCSA in
-//! equal thirds, the inferior infraspinatus part with teres minor on the TMIN path. The
-//! MoBL-ARMS head surrogates (ellipsoids, cylinders, the 30 mm deltoid sphere) are all
-//! replaced by the implant head: offset 0 for the cuff, 6 mm for the deltoid (30 mm in all).
+//! **Default units** (data/muscles_default.toml): the thoracoscapular model's geometry (Seth et
+//! al. 2019; Belli et al. 2023; CC BY 4.0) with its split cuff (11 units), Garner & Pandy PCSA
+//! (EPFL data) shared between a muscle's parts by their TSM forces, 33 N/cm²; every unit wraps
+//! the implant head (offset 0), in place of the model's head spheres, ellipsoids and scapula
+//! cylinders. Audit against OpenSim and the literature: `validation/muscle_audit/`. The former
+//! MoBL-ARMS set (data/muscles_mobl_arms.toml, non-commercial licence) is `[muscles] set =
+//! "mobl_arms"`.
 
 use nalgebra::{Matrix3, Vector3};
 

@@ -43,7 +43,7 @@ pub struct Scenario {
     pub kinematics: kinematics::KinematicsConfig,
     #[serde(default)]
     pub muscles: muscles::MusclesConfig,
-    /// Muscle units added to (or replacing, by name) the ten default units.
+    /// Muscle units added to (or replacing, by name) the default units of `[muscles] set`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub muscle: Vec<muscles::MuscleUnitConfig>,
     #[serde(default)]

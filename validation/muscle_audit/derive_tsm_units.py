@@ -16,7 +16,7 @@ Rules (each is also written next to the numbers in the TOML):
   ellipsoid, all within 1-6 mm of the GH centre; the scapula-fixed cylinders Infra and Subscapuralis (where the
   muscle belly passes the scapular neck, on the scapula side of the path) are left out. Deltoid: the TSM wraps
   it over `deltsca`, an ellipsoid fixed to the scapula, which barely touches the path: the TSM deltoid's line
-  passes 11-16 mm from the GH centre at 0-20 deg of elevation, i.e. through the humeral head. Here it wraps over
+  passes 21-23 mm from the GH centre at 0-20 deg of elevation, i.e. through the humeral head. Here it wraps over
   the implant head (--deltoid-wrap head, the default, offset 0 mm), so that it cannot pass through the head: the
   moment arms stay within 3.5 mm of the TSM's (validation/muscle_audit/README.md). Alternatives for comparison:
   a scapula-fixed cylinder along the ellipsoid's longest axis, radius = mean of the other two semi-axes

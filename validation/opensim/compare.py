@@ -167,7 +167,9 @@ def opensim_pose(model, state, elv_deg, plane_deg):
 
 
 def run_glenosim(rotations_csv):
-    cmd = ["cargo", "run", "--release", "--quiet", "--example", "muscle_table", "--", "--rotations", rotations_csv]
+    # the MoBL-ARMS unit set (no longer the default: validation/muscle_audit/README.md)
+    cmd = ["cargo", "run", "--release", "--quiet", "--example", "muscle_table", "--", "--rotations", rotations_csv,
+           "--muscles", "data/muscles_mobl_arms.toml"]
     out = subprocess.run(cmd, cwd=REPO, check=True, capture_output=True, text=True).stdout
     table = {}
     for row in csv.DictReader(io.StringIO(out)):

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Derive the split origins of the three-part muscles in data/muscles_default.toml.
+"""Derive the split origins of the three-part muscles in data/muscles_mobl_arms.toml.
 
-Rule (documented in data/muscles_default.toml and src/muscle/mod.rs):
+Rule (documented in data/muscles_mobl_arms.toml and src/muscle/mod.rs):
   the middle part keeps the MoBL-ARMS centroid origin; the superior (inferior) part is moved
   along the scapula's superior axis y_s (ISB, in the scapular plane) by half the height between
   the centroid and the superior (inferior) end of the attachment zone, heights measured along y_s.
