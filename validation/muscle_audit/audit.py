@@ -339,32 +339,37 @@ DEFAULT_SET = "tsm" if os.path.isfile(os.path.join(REPO, "data", "muscles_defaul
 
 
 def figures(lines, out):
+    """One PNG per quantity: rows = unit sets (default vs OpenSim TSM, MoBL-ARMS set vs OpenSim MoBL-ARMS), columns =
+    deltoid, posterior cuff, subscapularis; each glenosim unit (solid) in the colour of the muscle it copies (dashed)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    groups = {}
+    series = {}
     for l in lines:
-        groups.setdefault((l[1], l[2], l[3]), []).append(l)
+        series.setdefault((l[1], l[2], l[3]), []).append(l)
+    families = [("deltoid", ("deltoid",)), ("supraspinatus, infraspinatus, teres minor", ("supra", "infra", "teres")),
+                ("subscapularis", ("subscap",))]
+    rows = [("default", DEFAULT_SET), ("mobl_arms", "mobl_arms")]
     for qty, col, unit in [("abduction moment arm", 5, "mm"), ("compression share (-d.n)", 8, ""),
                            ("superior shear share (d.y_g)", 9, ""), ("anterior shear share (d.x_g)", 10, "")]:
-        fig, axes = plt.subplots(1, 3, figsize=(15, 4.5), sharey=True)
-        for ax, fam in zip(axes, ["deltoid", "supraspinatus|infraspinatus|teres", "subscapularis"]):
-            keys = fam.split("|")
-            for (src, set_name, m), ls in sorted(groups.items()):
-                name = m.lower()
-                hit = any(k in name for k in keys) or (fam == "deltoid" and name.startswith("delt")) or \
-                    (fam.startswith("supra") and name in ("supsp", "infsp", "tmin")) or \
-                    (fam == "subscapularis" and name == "subsc")
-                if not hit:
-                    continue
-                style = "-" if src == "glenosim" else "--"
-                ax.plot([l[0] for l in ls], [l[col] for l in ls], style, label=f"{src}/{set_name}: {m}", lw=1.2)
-            ax.set_title(fam.replace("|", ", "))
-            ax.set_xlabel("humerothoracic elevation (deg)")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=5)
-        axes[0].set_ylabel(f"{qty} {unit}")
+        fig, axes = plt.subplots(len(rows), 3, figsize=(15, 8), sharex=True)
+        for i, (set_name, base) in enumerate(rows):
+            for j, (title, keys) in enumerate(families):
+                ax = axes[i][j]
+                pairs = [(u, m) for u, m in COPIES[base].items() if any(k in u for k in keys)]
+                for k, (u, m) in enumerate(pairs):
+                    colour = f"C{k}"
+                    g = series.get(("glenosim", set_name, u), [])
+                    o = series.get((f"opensim_{base}", base, m), [])
+                    ax.plot([l[0] for l in g], [l[col] for l in g], "-", color=colour, lw=1.4, label=f"glenosim {u}")
+                    ax.plot([l[0] for l in o], [l[col] for l in o], "--", color=colour, lw=1.2, label=f"OpenSim {m}")
+                ax.set_title(f"{title}: {set_name} set vs OpenSim {base}", fontsize=9)
+                ax.grid(alpha=0.3)
+                ax.legend(fontsize=5.5)
+                if i == len(rows) - 1:
+                    ax.set_xlabel("humerothoracic elevation (deg)")
+            axes[i][0].set_ylabel(f"{qty} {unit}")
         fig.tight_layout()
         fname = qty.split(" (")[0].replace(" ", "_") + ".png"
         fig.savefig(os.path.join(out, fname), dpi=110)
