@@ -20,10 +20,10 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use glenosim::geometry::{reference_head_centre_mm, GlenoidFrame, Kinematics};
-use glenosim::muscle::{evaluate, units_from_config, MuscleUnit};
+use glenosim::geometry::{reference_head_centre_mm, GlenoidFrame};
+use glenosim::muscle::{evaluate, MuscleUnit};
 use glenosim::scenario::kinematics::KinematicsConfig;
-use glenosim::scenario::muscles::{MuscleSet, MusclesConfig};
+use glenosim::scenario::muscles::{muscle_units, MuscleSet, MusclesConfig};
 use nalgebra::{Matrix3, Rotation3};
 
 const HEAD_MM: f64 = 24.0;
@@ -77,13 +77,13 @@ fn rotations() -> HashMap<String, Rotation3<f64>> {
 }
 
 fn set_units(set: MuscleSet) -> Vec<MuscleUnit> {
-    units_from_config(&MusclesConfig { set, ..Default::default() }, &[]).unwrap()
+    muscle_units(&MusclesConfig { set, ..Default::default() }, &[]).unwrap()
 }
 
 #[test]
 fn moment_arms_agree_with_opensim_on_the_model_they_copy() {
     let rot = rotations();
-    let base = Kinematics::from_config(&KinematicsConfig::default(), Path::new(".")).unwrap().pose(0.0).unwrap();
+    let base = KinematicsConfig::default().kinematics(Path::new(".")).unwrap().pose(0.0).unwrap();
     let tsm = set_units(MuscleSet::Tsm);
     let mobl = set_units(MuscleSet::MoblArms);
     let c = reference_head_centre_mm();
@@ -125,7 +125,7 @@ fn supraspinatus_of_the_default_set_compresses_the_joint_as_in_the_tsm() {
     // (compression share −d·n > 0.96 at every pinned pose, opensim_pins.csv), as Ackland & Pandy
     // 2009 (J Anat 215:184) find for the anterior supraspinatus; the MoBL-ARMS one runs 50–80° off.
     let rot = rotations();
-    let base = Kinematics::from_config(&KinematicsConfig::default(), Path::new(".")).unwrap().pose(0.0).unwrap();
+    let base = KinematicsConfig::default().kinematics(Path::new(".")).unwrap().pose(0.0).unwrap();
     let n = GlenoidFrame::new(0.0, 0.0).unwrap().normal();
     let c = reference_head_centre_mm();
     let tsm = set_units(MuscleSet::Tsm);
