@@ -18,7 +18,7 @@ contact_size_mm = 0.8
 [kinematics]
 elevation_deg = { from = 20.0, to = 110.0, step = 30.0 }
 [sharing]
-stability_cone_deg = 25.0
+stability = { kind = "cone", half_angle_deg = 25.0 }
 [output]
 figures = false
 report = false

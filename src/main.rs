@@ -86,6 +86,9 @@ fn check(path: &Path) -> ExitStatus {
         Ok(loaded) => {
             println!("# {}: valid. Resolved scenario, defaults included:", path.display());
             print!("{}", loaded.resolved_toml());
+            if loaded.scenario.load.is_none() {
+                print!("{}", loaded.model_parameters_note());
+            }
             match glenosim::scenario::study::plan(&loaded) {
                 Ok(variants) if !variants.is_empty() => {
                     println!("\n# The study's {} variants (each a whole abduction study):", variants.len());

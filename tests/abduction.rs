@@ -22,29 +22,60 @@ use nalgebra::Vector3;
 const COARSE: &str = "[mesh]\ncontact_size_mm = 0.6\n";
 /// The default scenario's glenohumeral stability constraint (without it the default muscle
 /// set dislocates the head at most angles: see README, "The abduction study").
-const CONE: &str = "[sharing]\nstability_cone_deg = 25.0\n";
+const CONE: &str = "[sharing]\nstability = { kind = \"cone\", half_angle_deg = 25.0 }\n";
+
+/// What a tangent check found: poses with active stability facets, and with units at a positive lower
+/// bound (a minimum activation or an EMG bound).
+#[derive(Default, Debug)]
+struct TangentCheck {
+    with_facets: usize,
+    with_positive_lower_bound: usize,
+    /// Poses where the stability limit decides the forces (`PoseEvaluation::stability_active`).
+    with_stability_active: usize,
+}
 
 /// The coupled tangent ∂r/∂c of one pose against central differences, at 30° and 90°, with the
-/// scenario's `[sharing]` (and its stability cone, if any). Returns the number of poses with active
-/// cone facets.
-fn check_pose_tangent(text: &str) -> usize {
+/// scenario's `[sharing]` (stability limit, minimum activations, EMG bounds), for the stress method or
+/// (`emg`) the EMG method with the scenario's EMG table.
+fn check_pose_tangent(text: &str, emg: bool) -> TangentCheck {
     let loaded = scenario(text);
-    let cone = loaded.scenario.sharing.stability_cone_deg;
     let s = setup(&loaded).unwrap();
     let prepared = prepare_implant(&loaded).unwrap();
     let mut compliance = prepared.compliance();
     let settings = ContactSettings::default();
-    let mut with_facets = 0;
+    let mut found = TangentCheck::default();
+    let names: Vec<String> = s.units.iter().map(|u| u.name.clone()).collect();
+    let algorithm = s.sharing.algorithm;
     for elevation in [30.0, 90.0] {
         let pose = s.kinematics.pose(elevation).unwrap();
-        let sharing = PoseSharing::Stress { algorithm: QpAlgorithm::NullSpace };
-        let input = PoseInput { units: &s.units, pose: &pose, frame: &s.frame, head_radius_mm: 24.0, glenoid_radius_mm: 30.0, arm_mass_kg: 3.75, hand_load_n: 0.0, sharing: &sharing, stability_cone_deg: cone };
+        let sharing = if emg {
+            let targets = s.emg.as_ref().expect("the scenario has [sharing.emg]").targets(&names, elevation);
+            PoseSharing::Emg { algorithm, targets, untracked: Default::default() }
+        } else {
+            PoseSharing::Stress { algorithm }
+        };
+        let input = PoseInput {
+            units: &s.units,
+            pose: &pose,
+            frame: &s.frame,
+            head_radius_mm: 24.0,
+            glenoid_radius_mm: 30.0,
+            arm_mass_kg: 3.75,
+            hand_load_n: 0.0,
+            sharing: &sharing,
+            stability: s.stability,
+            co_contraction: if emg { &s.co_contraction_emg } else { &s.co_contraction },
+        };
         // A head pressed 0.05 mm into the glenoid and shifted: in contact, not in equilibrium.
         let c = s.frame.point_to_scapula(Vector3::new(0.2, 0.3, 24.0 - 0.05));
         let e = evaluate_pose(&input, &mut compliance, c, &[], &settings).unwrap();
         assert!(e.contact.active.len() > 10);
         let facets = e.sharing.active_facets.iter().filter(|&&b| b).count();
-        with_facets += (facets > 0) as usize;
+        found.with_facets += (facets > 0) as usize;
+        found.with_stability_active += e.stability_active as usize;
+        let positive_lower =
+            (0..names.len()).filter(|&i| e.sharing.active_lower[i] && e.sharing.forces_n[i] > 0.0).count();
+        found.with_positive_lower_bound += (positive_lower > 0) as usize;
         // Central differences, h = 1e-5 mm: truncation O(h²·r''') ~ 1e-8 relative, round-off
         // ~1e-16·|r|/h ~ 1e-9 relative; no active set (contact nodes, muscles at bounds, cone
         // facets) changes.
@@ -66,23 +97,60 @@ fn check_pose_tangent(text: &str) -> usize {
             assert!(err < 1e-5, "{elevation}°: column {k}: tangent {:?} vs FD {:?} ({err:e})", j.column(k), fd);
         }
         println!(
-            "pose tangent, cone {cone:?}, {elevation}°: {facets} active facets, joint force {:?}° off the normal, \
-             max relative FD error {worst:.2e}",
-            e.sharing.joint_force_angle_deg
+            "pose tangent, {:?}, emg {emg}, {elevation}°: {facets} active facets, {positive_lower} units at a positive \
+             lower bound, joint force {:?}° off the normal, max relative FD error {worst:.2e}",
+            s.stability, e.sharing.joint_force_angle_deg
         );
     }
-    with_facets
+    found
 }
 
 #[test]
 fn pose_tangent_matches_finite_differences() {
-    check_pose_tangent(COARSE);
+    check_pose_tangent(COARSE, false);
 }
 
 #[test]
 fn pose_tangent_matches_finite_differences_with_the_stability_cone() {
-    let with_facets = check_pose_tangent(&format!("{COARSE}[sharing]\nstability_cone_deg = 25.0\n"));
-    assert!(with_facets > 0, "the cone should bind at 30° or 90°");
+    let found = check_pose_tangent(&format!("{COARSE}{CONE}"), false);
+    assert!(found.with_facets > 0, "the cone should bind at 30° or 90°");
+}
+
+#[test]
+fn pose_tangent_matches_finite_differences_with_the_implant_rim_limit() {
+    // a 4° margin inside the 30° rim: the default muscles' joint force lies beyond 26° at these poses
+    let found = check_pose_tangent(&format!("{COARSE}[sharing]\nstability = {{ kind = \"implant\", margin_deg = 4.0 }}\n"), false);
+    assert!(found.with_facets > 0, "the rim limit should bind at 30° or 90°: {found:?}");
+}
+
+#[test]
+fn pose_tangent_matches_finite_differences_with_the_soft_criterion() {
+    // The penalty on the shear is in the QP's Hessian; its rows move with the lines of action. Both methods.
+    let soft = "[sharing]\nalgorithm = \"direct\"\nstability = { kind = \"soft\", shear_area_mm2 = 300.0 }\n";
+    let stress = check_pose_tangent(&format!("{COARSE}{soft}"), false);
+    let emg = "[sharing.emg]\nfile = \"../data/emg_abduction_deltoid_infraspinatus_seth2019.csv\"\noutside_range = \"hold\"\n";
+    let emg = check_pose_tangent(&format!("{COARSE}{soft}methods = [\"emg\"]\n{emg}"), true);
+    // A_s = 300 mm² prices shear steeply: the penalty moves the forces by more than 1 % at these poses
+    assert!(stress.with_stability_active == 2 && emg.with_stability_active == 2, "{stress:?} {emg:?}");
+}
+
+#[test]
+fn pose_tangent_matches_finite_differences_with_active_minimum_activations() {
+    // Stress: the lower bound a_min·F_max(c) moves with c through force–length.
+    let found = check_pose_tangent(&format!("{COARSE}{CONE}min_activation = 0.05\n"), false);
+    assert!(found.with_positive_lower_bound > 0, "some unit should sit at its minimum activation: {found:?}");
+}
+
+#[test]
+fn emg_pose_tangent_matches_finite_differences_with_active_lower_bounds() {
+    // EMG: minimum activations of untracked cuff units and EMG bounds [0.5, 10]·ā on the tracked ones (with [0.5, 2] the 30° pose is infeasible:
+    // twice the deltoid EMG cannot lift the arm),
+    // both held in the tangent.
+    let text = format!(
+        "{COARSE}[sharing]\nmethods = [\"emg\"]\n[sharing.min_activation_by_unit]\nsupraspinatus = 0.05\n[sharing.emg]\nfile = \"../data/emg_abduction_deltoid_infraspinatus_seth2019.csv\"\noutside_range = \"hold\"\nbounds_factor = [0.5, 10.0]\n[sharing.emg.min_activation_by_unit]\nsubscapularis_superior = 0.05\nsubscapularis_middle = 0.05\n"
+    );
+    let found = check_pose_tangent(&text, true);
+    assert!(found.with_positive_lower_bound > 0, "some unit should sit at a positive lower bound: {found:?}");
 }
 
 #[test]
@@ -163,7 +231,8 @@ fn emg_fed_the_stress_activations_returns_the_stress_solution() {
             arm_mass_kg: 3.75,
             hand_load_n: 0.0,
             sharing: &emg,
-            stability_cone_deg: Some(25.0),
+            stability: s.stability,
+            co_contraction: &s.co_contraction_emg,
         };
         let (em, rec) = solve_pose(&input, &mut compliance, Vector3::from(st.head_centre_mm), &[], &settings, &newton, Default::default()).unwrap();
         assert!(rec.converged, "{}°: {rec:?}", st.elevation_deg);
@@ -253,4 +322,58 @@ fn default_study_converges_and_every_pose_balances() {
         assert!(moment.norm() < 0.1, "{}: {moment:?} N·mm", p["elevation_deg"]);
     }
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn without_a_stability_limit_every_pose_is_held_by_the_rim_or_reported_against_it() {
+    // `none`: a converged pose's joint force can only lie within the rim (the contact resultant lies in
+    // the cone of the normals of the touching surface, all inside the rim); a pose the muscles cannot
+    // hold says how far its joint force lies from the normal against what the rim allows.
+    let text = format!(
+        "{COARSE}[solver]\nmax_iterations = 10\n[kinematics]\nelevation_deg = {{ from = 30.0, to = 90.0, step = 30.0 }}\n[sharing]\nstability = {{ kind = \"none\" }}\n"
+    );
+    let (r, _) = run_abduction_study(&scenario(&text), Default::default()).unwrap();
+    for p in &r.poses {
+        assert!(!p.stability_active, "{}°: no limit can be active without one", p.elevation_deg);
+        match p.status {
+            PoseStatus::Converged => {
+                // 0.5°: an allowance, not a measured bound (no pose of this sweep converges with the
+                // current muscle set): the nodal contact forces act along the head's radii (x − c)/|x − c|,
+                // not along the cavity's normals (x − C)/R; both agree where the joint force points at a
+                // rim node, since c − C lies along it
+                assert!(
+                    p.joint_force_angle_deg <= p.allowed_angle_deg + 0.5,
+                    "{}°: converged with the joint force {}° off the normal beyond the rim's {}°",
+                    p.elevation_deg, p.joint_force_angle_deg, p.allowed_angle_deg
+                );
+            }
+            PoseStatus::NotConverged => {
+                let m = p.message.as_deref().unwrap_or("");
+                assert!(m.contains("shear/compression") && m.contains("the rim allows"), "{}°: {m}", p.elevation_deg);
+                assert!(p.joint_force_angle_deg > p.allowed_angle_deg, "{}°: not held, yet inside the rim", p.elevation_deg);
+            }
+            // no forces within their bounds at the head position reached: reported by the sharing
+            _ => assert!(p.message.as_deref().unwrap_or("").contains("infeasible"), "{}°: {:?}", p.elevation_deg, p.message),
+        }
+        println!("{}°: {:?}, joint force {:.1}° (rim {:.1}°)", p.elevation_deg, p.status, p.joint_force_angle_deg, p.allowed_angle_deg);
+    }
+}
+
+#[test]
+fn minimum_activations_name_unknown_units_and_the_emg_table_applies_to_the_emg_method_only() {
+    for key in ["[sharing.min_activation_by_unit]", "[sharing.emg.min_activation_by_unit]"] {
+        let text = format!(
+            "[sharing]\nmethods = [\"stress\", \"emg\"]\n[sharing.emg]\nfile = \"../data/emg_abduction_deltoid_infraspinatus_seth2019.csv\"\noutside_range = \"hold\"\n{key}\nsupraspinatis = 0.1\n"
+        );
+        let e = setup(&scenario(&text)).err().expect("an unknown unit name is an error").to_string();
+        assert!(e.contains("min_activation_by_unit.supraspinatis") && e.contains("no muscle unit"), "{e}");
+    }
+    let text = "[sharing]\nmethods = [\"stress\", \"emg\"]\nmin_activation = 0.01\n[sharing.min_activation_by_unit]\nsupraspinatus = 0.05\n[sharing.emg]\nfile = \"../data/emg_abduction_deltoid_infraspinatus_seth2019.csv\"\noutside_range = \"hold\"\n[sharing.emg.min_activation_by_unit]\nsupraspinatus = 0.2\nsubscapularis_middle = 0.005\n";
+    let s = setup(&scenario(text)).unwrap();
+    let at = |c: &glenosim::solve::pose::CoContraction, name: &str| c.min_activation[s.units.iter().position(|u| u.name == name).unwrap()];
+    assert_eq!(at(&s.co_contraction, "supraspinatus"), 0.05);
+    assert_eq!(at(&s.co_contraction_emg, "supraspinatus"), 0.2);
+    // the larger of the general value and the EMG table's
+    assert_eq!(at(&s.co_contraction_emg, "subscapularis_middle"), 0.01);
+    assert_eq!(at(&s.co_contraction, "deltoid_middle"), 0.01);
 }

@@ -24,7 +24,7 @@ contact_size_mm = 0.8
 elevation_deg = { from = 20.0, to = 110.0, step = 30.0 }
 [sharing]
 methods = ["stress", "emg"]
-stability_cone_deg = 25.0
+stability = { kind = "cone", half_angle_deg = 25.0 }
 [sharing.emg]
 file = "EMG"
 outside_range = "hold"
@@ -185,7 +185,7 @@ fn a_failing_variant_is_reported_and_the_others_finish() {
     std::fs::write(dir.join("broken.msh"), "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n").unwrap();
     let study = write_study(
         &dir,
-        "[kinematics]\nelevation_deg = { from = 30.0, to = 90.0, step = 60.0 }\n[sharing]\nstability_cone_deg = 25.0\n[output]\nfigures = false\nreport = false\n[study]\nvary.\"implant.mesh\" = [\"broken.msh\", \"good.msh\"]\n",
+        "[kinematics]\nelevation_deg = { from = 30.0, to = 90.0, step = 60.0 }\n[sharing]\nstability = { kind = \"cone\", half_angle_deg = 25.0 }\n[output]\nfigures = false\nreport = false\n[study]\nvary.\"implant.mesh\" = [\"broken.msh\", \"good.msh\"]\n",
     );
     let out = dir.join("out");
     let o = glenosim(&["run", study.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);

@@ -123,6 +123,37 @@ fn segments(result: &AbductionResult, method: &str, value: impl Fn(&PoseResult) 
     out
 }
 
+/// (elevation, value) of the converged poses of `method` whose stability limit is active.
+fn constrained_points(result: &AbductionResult, method: &str, value: impl Fn(&PoseResult) -> Option<f64>) -> Vec<(f64, f64)> {
+    result
+        .poses
+        .iter()
+        .filter(|p| p.method == method && p.status == PoseStatus::Converged && p.stability_active)
+        .filter_map(|p| value(p).filter(|v| v.is_finite()).map(|v| (p.elevation_deg, v)))
+        .collect()
+}
+
+/// "Hollow markers: …" when some converged pose of some method is held by a stability limit.
+fn constrained_note(result: &AbductionResult) -> String {
+    let parts: Vec<String> = result
+        .methods
+        .iter()
+        .filter_map(|&m| {
+            let all = result.poses.iter().filter(|p| p.method == m && p.status == PoseStatus::Converged);
+            let held = all.clone().filter(|p| p.stability_active).count();
+            (held > 0).then(|| format!("{m} {held} of {}", all.count()))
+        })
+        .collect();
+    if parts.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " Hollow markers: poses held by the stability limit (joint force on the limit), where the translation is set by the constraint, not predicted: {}.",
+            parts.join("; ")
+        )
+    }
+}
+
 /// Angles of the poses of `method` without a converged solution.
 fn left_out(result: &AbductionResult, method: &str) -> (Vec<f64>, usize) {
     let all: Vec<&PoseResult> = result.poses.iter().filter(|p| p.method == method).collect();
@@ -189,6 +220,9 @@ pub(super) struct Line {
     /// Stroke width, px ([`line_width`]).
     pub(super) width: u32,
     pub(super) segments: Vec<Vec<(f64, f64)>>,
+    /// Points of poses held by a stability limit (a cone or rim facet active): drawn hollow, so a
+    /// value set by the constraint is not read as a prediction of the mechanics.
+    pub(super) constrained: Vec<(f64, f64)>,
 }
 
 /// Stroke width of the `i`-th of `n` lines, px: wider for earlier ones, so that coinciding
@@ -279,7 +313,12 @@ fn lines_of(result: &AbductionResult, value: &dyn Fn(&PoseResult) -> Option<f64>
     method_colours(result)
         .into_iter()
         .enumerate()
-        .map(|(i, (method, colour))| Line { colour, width: line_width(i, n), segments: segments(result, method, value) })
+        .map(|(i, (method, colour))| Line {
+            colour,
+            width: line_width(i, n),
+            segments: segments(result, method, value),
+            constrained: constrained_points(result, method, value),
+        })
         .collect()
 }
 
@@ -300,8 +339,8 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
             no_data: "no converged pose".into(),
         })
     };
-    let note = left_out_note(result, false);
-    let long_note = left_out_note(result, true);
+    let note = left_out_note(result, false) + &constrained_note(result);
+    let long_note = left_out_note(result, true) + &constrained_note(result);
     let mut out = Vec::new();
 
     // Muscle forces: one panel per unit.
@@ -721,6 +760,10 @@ where
             let radius = if seg.len() > 40 { 1 } else { 2 } + line.width / 2;
             chart.draw_series(seg.iter().map(|&p| Circle::new(p, radius, line.colour.filled())))?;
         }
+        // held by a stability limit: a white dot ringed in the line's colour, larger than the points
+        let ring = 3 + line.width / 2;
+        chart.draw_series(line.constrained.iter().map(|&p| Circle::new(p, ring, WHITE.filled())))?;
+        chart.draw_series(line.constrained.iter().map(|&p| Circle::new(p, ring, line.colour.stroke_width(2))))?;
     }
     if !any {
         let (w, h) = area.dim_in_pixel();
@@ -924,6 +967,10 @@ pub(crate) mod test_data {
             peak_pressure_mpa: if failed { f64::NAN } else { force / 60.0 },
             centre_of_pressure_mm: nan3,
             touches_rim: false,
+            // the stress method's first two poses are held by a stability limit
+            stability_active: method == "stress" && e < 60.0 && !failed,
+            joint_force_angle_deg: if failed { f64::NAN } else { 20.0 },
+            allowed_angle_deg: if failed { f64::NAN } else { 30.0 },
             muscles,
             external_loads: Vec::new(),
             surface_pressure_mpa: pressure,
@@ -1003,6 +1050,17 @@ pub(crate) mod test_data {
 mod tests {
     use super::test_data::*;
     use super::*;
+
+    #[test]
+    fn poses_held_by_a_stability_limit_are_marked_and_named() {
+        let (_, surface) = mesh_and_surface();
+        let r = result(&surface);
+        let held = constrained_points(&r, "stress", |p| Some(p.joint_force_n));
+        assert_eq!(held.iter().map(|p| p.0).collect::<Vec<_>>(), vec![0.0, 30.0]);
+        assert!(constrained_points(&r, "emg", |p| Some(p.joint_force_n)).is_empty());
+        let note = constrained_note(&r);
+        assert!(note.contains("Hollow markers") && note.contains("stress 2 of 5"), "{note}");
+    }
 
     #[test]
     fn lines_break_at_poses_without_a_converged_solution() {

@@ -48,7 +48,8 @@ pub fn results_csv(result: &AbductionResult) -> Result<Vec<u8>, csv::Error> {
     let mut w = csv::Writer::from_writer(Vec::new());
     let mut header: Vec<String> = [
         "method", "elevation_deg", "status", "iterations", "joint_force_n", "joint_force_bw", "head_ap_mm", "head_si_mm",
-        "head_normal_mm", "contact_area_mm2", "peak_pressure_mpa",
+        "head_normal_mm", "contact_area_mm2", "peak_pressure_mpa", "stability_active", "joint_force_angle_deg",
+        "allowed_angle_deg",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -68,6 +69,9 @@ pub fn results_csv(result: &AbductionResult) -> Result<Vec<u8>, csv::Error> {
             format!("{:.6}", p.head_translation_mm[2]),
             format!("{:.6}", p.contact_area_mm2),
             format!("{:.6}", p.peak_pressure_mpa),
+            p.stability_active.to_string(),
+            format!("{:.6}", p.joint_force_angle_deg),
+            format!("{:.6}", p.allowed_angle_deg),
         ];
         for name in &result.unit_names {
             let f = p.muscles.iter().find(|m| &m.name == name).map(|m| m.force_n).unwrap_or(f64::NAN);

@@ -61,7 +61,7 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
         result.compliance_solves
     );
 
-    h.push_str("<h2>Summary per method</h2>\n<p>Over converged poses; glenoid frame for translations (AP + anterior, SI + superior).</p>\n<table>\n<tr><th class=\"l\">method</th><th>poses</th><th>converged</th><th>not converged</th><th>infeasible</th><th>failed</th><th>peak joint force (N)</th><th>peak (BW)</th><th>at (°)</th><th>AP range (mm)</th><th>SI range (mm)</th><th>peak pressure (MPa)</th><th>at (°)</th><th>at ≈90°: elevation (°), force (N), area (mm²), peak pressure (MPa)</th></tr>\n");
+    h.push_str("<h2>Summary per method</h2>\n<p>Over converged poses; glenoid frame for translations (AP + anterior, SI + superior). <em>Stability active</em>: converged poses where the stability limit (a cone or rim facet, or the soft penalty) sets the forces, so that their translation is held by the constraint, not predicted by the muscles alone.</p>\n<table>\n<tr><th class=\"l\">method</th><th>poses</th><th>converged</th><th>not converged</th><th>infeasible</th><th>failed</th><th>stability active</th><th>peak joint force (N)</th><th>peak (BW)</th><th>at (°)</th><th>AP range (mm)</th><th>SI range (mm)</th><th>peak pressure (MPa)</th><th>at (°)</th><th>at ≈90°: elevation (°), force (N), area (mm²), peak pressure (MPa)</th></tr>\n");
     for m in method_summaries(result) {
         let at90 = m
             .at_90_deg
@@ -70,13 +70,14 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
             .unwrap_or_else(|| "—".into());
         let _ = writeln!(
             h,
-            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}<td>{}</td></tr>",
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}<td>{}</td></tr>",
             escape_markup(&m.method),
             m.poses,
             m.converged,
             m.not_converged,
             m.infeasible,
             m.failed,
+            m.stability_active,
             peak_cells(
                 [m.peak_joint_force_n, m.peak_joint_force_bw, m.peak_joint_force_elevation_deg],
                 [m.translation_ap_range_mm, m.translation_si_range_mm],

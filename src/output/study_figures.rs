@@ -278,7 +278,7 @@ fn summary_figure(manifest: &StudyManifest, key: &str, left_out: &LeftOut) -> (F
             lines: series
                 .iter()
                 .enumerate()
-                .map(|(i, s)| Line { colour: colour(i), width: line_width(i, series.len()), segments: segments(manifest, key, (&values, &positions), s, q) })
+                .map(|(i, s)| Line { colour: colour(i), width: line_width(i, series.len()), segments: segments(manifest, key, (&values, &positions), s, q), constrained: Vec::new() })
                 .collect(),
             from_zero: q.from_zero,
             min_span: q.min_span,
@@ -349,6 +349,8 @@ pub(crate) mod test_data {
                 head_translation_mm: [0.1, 0.2, -0.05],
             }),
             emg_driven: Vec::new(),
+            stability_active: 0,
+            stability_active_elevations_deg: Vec::new(),
         }
     }
 

@@ -92,7 +92,7 @@ pub fn render(manifest: &StudyManifest, rows: &[SweepRow]) -> io::Result<Vec<Ren
             let lines = variants
                 .iter()
                 .enumerate()
-                .map(|(i, v)| Line { colour: colour(i), width: line_width(i, variants.len()), segments: segments(rows, &v.id, method, q) })
+                .map(|(i, v)| Line { colour: colour(i), width: line_width(i, variants.len()), segments: segments(rows, &v.id, method, q), constrained: Vec::new() })
                 .collect();
             panels.push(Panel {
                 title: format!("{}, {method}", q.title),

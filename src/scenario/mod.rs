@@ -10,6 +10,7 @@
 //! an error, not the default study. Relative paths inside a scenario (`implant.mesh`) are resolved
 //! against the directory of the scenario file.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -19,7 +20,7 @@ use crate::contact::ContactSettings;
 use crate::mesh::generator::{CapGeometry, MeshControls};
 use crate::sharing::settings::{EmgSettings, SharingSettings};
 use crate::solve::NewtonSettings;
-use crate::sharing::{QpAlgorithm, UntrackedTreatment};
+use crate::sharing::{ImplantRim, QpAlgorithm, StabilityLimit, UntrackedTreatment};
 
 pub mod kinematics;
 pub mod muscles;
@@ -161,25 +162,41 @@ pub struct SharingSpec {
     pub algorithm: QpAlgorithm,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub emg: Option<EmgSpec>,
-    /// Glenohumeral stability constraint, every method: half-angle (degrees, in (0, 90)) of the cone
-    /// around the glenoid normal within which the joint force (muscles, weight, hand load and passive
-    /// tension on the humerus) must push into the glenoid. Imposed on the 16-facet polygon inscribed in
-    /// the cone. Absent (default): no constraint, the criterion alone shares the load.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub stability_cone_deg: Option<f64>,
+    /// Glenohumeral stability, every method: what, besides the muscles, keeps the head on the glenoid.
+    /// Default `{ kind = "none" }`: the muscles alone.
+    pub stability: StabilitySpec,
+    /// Model parameter (a co-contraction assumption, not data): minimum activation of every unit, in
+    /// [0, 1), for every method: stress fᵢ ≥ a_min f_max,i (f_max,i from force–length at the pose), EMG
+    /// aᵢ ≥ a_min. Default 0.
+    pub min_activation: f64,
+    /// Model parameter: minimum activation by unit name, overriding `min_activation` for the units
+    /// named (a name that is no unit of the study is an error). Default: none.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub min_activation_by_unit: BTreeMap<String, f64>,
+    /// Replaced by `stability`; read only to say so.
+    #[serde(skip_serializing)]
+    pub stability_cone_deg: Option<toml::Value>,
 }
 
 /// An empty `[sharing]` means `sharing::settings::SharingSettings::default()`: taken from there.
 impl Default for SharingSpec {
     fn default() -> Self {
         let d = SharingSettings::default();
-        Self { methods: d.methods, algorithm: d.algorithm, emg: None, stability_cone_deg: d.stability_cone_deg }
+        Self {
+            methods: d.methods,
+            algorithm: d.algorithm,
+            emg: None,
+            stability: StabilitySpec::None,
+            min_activation: 0.0,
+            min_activation_by_unit: BTreeMap::new(),
+            stability_cone_deg: None,
+        }
     }
 }
 
 impl SharingSpec {
-    /// The domain settings of the study's sharing.
-    pub fn settings(&self) -> SharingSettings {
+    /// The domain settings of the study's sharing; `rim` is the implant's, for the `implant` kind.
+    pub fn settings(&self, rim: ImplantRim) -> SharingSettings {
         let emg = self.emg.as_ref().map_or_else(EmgSettings::default, |e| EmgSettings {
             untracked: match e.untracked {
                 UntrackedMuscles::Stress => UntrackedTreatment::StressCriterion { reference_stress_mpa: e.reference_stress_mpa },
@@ -187,8 +204,44 @@ impl SharingSpec {
             },
             outside_range: e.outside_range,
         });
-        SharingSettings { methods: self.methods.clone(), algorithm: self.algorithm, emg, stability_cone_deg: self.stability_cone_deg }
+        let stability = match self.stability {
+            StabilitySpec::None => StabilityLimit::None,
+            StabilitySpec::Cone { half_angle_deg } => StabilityLimit::Cone { half_angle_deg },
+            StabilitySpec::Implant { margin_deg } => StabilityLimit::Implant { rim, margin_deg },
+            StabilitySpec::Soft { shear_area_mm2 } => StabilityLimit::Soft { shear_area_mm2 },
+        };
+        SharingSettings { methods: self.methods.clone(), algorithm: self.algorithm, emg, stability }
     }
+}
+
+/// `[sharing] stability = { kind = ... }`: the glenohumeral stability limit on the joint force F (the
+/// muscles, weight, hand load and passive tension on the humerus: the force pushed onto the glenoid).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum StabilitySpec {
+    /// The muscles alone hold the head. A pose they cannot hold is reported (not converged) with the
+    /// joint force's shear/compression and its angle against the angle the rim allows.
+    None,
+    /// The limit the implant itself sets: F within the cone of articular normals inside the elliptical
+    /// rim (`sharing::ImplantRim`), every direction `margin_deg` (default 0: the rim itself) inside.
+    Implant {
+        #[serde(default)]
+        margin_deg: f64,
+    },
+    /// A free cone: F within `half_angle_deg` (in (0, 90)) of the inward glenoid normal, on 16 inscribed
+    /// facets (the convention of musculoskeletal shoulder models).
+    Cone { half_angle_deg: f64 },
+    /// No hard limit: the joint force's shear |P F| is penalised in the sharing cost, priced like the
+    /// stress of a muscle of PCSA `shear_area_mm2` carrying it (`sharing::ShearPenalty`; default 1000
+    /// mm², the order of one cuff muscle's PCSA). Needs `algorithm = "direct"`.
+    Soft {
+        #[serde(default = "default_shear_area_mm2")]
+        shear_area_mm2: f64,
+    },
+}
+
+fn default_shear_area_mm2() -> f64 {
+    crate::sharing::DEFAULT_SHEAR_AREA_MM2
 }
 
 /// Muscle units without EMG in the EMG method.
@@ -218,6 +271,15 @@ pub struct EmgSpec {
     /// Default "error".
     #[serde(default = "default_emg_outside_range")]
     pub outside_range: EmgOutsideRange,
+    /// Model parameter: EMG as bounds, [λ_l, λ_u] with 0 ≤ λ_l ≤ λ_u: every tracked unit keeps
+    /// λ_l ā ≤ a ≤ λ_u ā (within [0, 1]) around its measured activation ā. Default: none (0 ≤ a ≤ 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounds_factor: Option<[f64; 2]>,
+    /// Model parameter: minimum activation by unit name for the EMG method only (the larger of this
+    /// and `[sharing] min_activation…` applies): the cuff co-contraction an EMG-based method assumes
+    /// where no EMG is measured. Default: none.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub min_activation_by_unit: BTreeMap<String, f64>,
 }
 
 // The `[sharing.emg]` defaults are those of `sharing::settings::EmgSettings::default()`.
@@ -443,10 +505,58 @@ impl LoadedScenario {
         if s.sharing.methods.is_empty() {
             return Err(self.invalid("sharing.methods", "must name at least one method: \"stress\", \"emg\""));
         }
-        if let Some(beta) = s.sharing.stability_cone_deg {
-            if !(beta > 0.0 && beta < 90.0) {
-                return Err(self.invalid("sharing.stability_cone_deg", format!("must lie in (0, 90) degrees, got {beta}")));
+        if let Some(old) = &s.sharing.stability_cone_deg {
+            return Err(self.invalid(
+                "sharing.stability_cone_deg",
+                format!(
+                    "was replaced by `sharing.stability`: for the same cone write \
+                     `stability = {{ kind = \"cone\", half_angle_deg = {old} }}` in [sharing]; the other kinds are \
+                     \"none\" (the muscles alone) and \"implant\" (the limit of the implant's rim)"
+                ),
+            ));
+        }
+        match s.sharing.stability {
+            StabilitySpec::None => {}
+            StabilitySpec::Cone { half_angle_deg: beta } => {
+                if !(beta > 0.0 && beta < 90.0) {
+                    return Err(self.invalid("sharing.stability.half_angle_deg", format!("must lie in (0, 90) degrees, got {beta}")));
+                }
             }
+            StabilitySpec::Soft { shear_area_mm2 } => {
+                positive("sharing.stability.shear_area_mm2", shear_area_mm2)?;
+                if s.sharing.algorithm != QpAlgorithm::Direct {
+                    return Err(self.invalid(
+                        "sharing.algorithm",
+                        "stability kind \"soft\" penalises shear in the sharing cost, which changes its Hessian; only the \
+                         direct algorithm carries that (the null-space algorithm is the pseudo-inverse of a diagonal cost): \
+                         write `algorithm = \"direct\"` in [sharing]",
+                    ));
+                }
+            }
+            StabilitySpec::Implant { margin_deg } => {
+                // the rim's smallest angle from the normal, asin(min(a, b)/R) (sharing::ImplantRim)
+                let min_rim = (im.rim_si_mm.min(im.rim_ap_mm) / 2.0 / im.glenoid_radius_mm).asin().to_degrees();
+                if !(margin_deg >= 0.0 && margin_deg < min_rim) {
+                    return Err(self.invalid(
+                        "sharing.stability.margin_deg",
+                        format!("must lie in [0, {min_rim:.2}) degrees (the rim's smallest angle from the normal), got {margin_deg}"),
+                    ));
+                }
+            }
+        }
+        let unit_range = |key: &str, a: f64| -> Result<(), ScenarioError> {
+            if (0.0..1.0).contains(&a) {
+                Ok(())
+            } else {
+                Err(self.invalid(key, format!("a minimum activation must lie in [0, 1), got {a}")))
+            }
+        };
+        unit_range("sharing.min_activation", s.sharing.min_activation)?;
+        for (name, &a) in &s.sharing.min_activation_by_unit {
+            unit_range(&format!("sharing.min_activation_by_unit.{name}"), a)?;
+        }
+        for (name, &a) in s.sharing.emg.iter().flat_map(|e| &e.min_activation_by_unit) {
+            unit_range(&format!("sharing.emg.min_activation_by_unit.{name}"), a)?;
         }
         if s.sharing.methods.contains(&SharingMethod::Emg) {
             match &s.sharing.emg {
@@ -457,6 +567,14 @@ impl LoadedScenario {
                         return Err(self.invalid("sharing.emg.file", format!("EMG file {} does not exist", path.display())));
                     }
                     positive("sharing.emg.reference_stress_mpa", emg.reference_stress_mpa)?;
+                    if let Some([lo, hi]) = emg.bounds_factor {
+                        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+                            return Err(self.invalid(
+                                "sharing.emg.bounds_factor",
+                                format!("must be [λ_l, λ_u] with 0 ≤ λ_l ≤ λ_u, got [{lo}, {hi}]"),
+                            ));
+                        }
+                    }
                 }
             }
         }
@@ -468,6 +586,40 @@ impl LoadedScenario {
         positive("solver.increment_tolerance_mm", so.increment_tolerance_mm)?;
         positive("solver.candidate_margin_mm", so.candidate_margin_mm)?;
         Ok(())
+    }
+
+    /// What `glenosim check` says after the resolved TOML about the assumptions of the force sharing
+    /// that are model parameters, not data: the stability limit and the co-contraction assumptions
+    /// (minimum activations, EMG bound factors), as TOML comments.
+    pub fn model_parameters_note(&self) -> String {
+        let sh = &self.scenario.sharing;
+        let stability = match sh.stability {
+            StabilitySpec::None => "none: the muscles alone hold the head".to_string(),
+            StabilitySpec::Implant { margin_deg } => {
+                format!("implant: the joint force within the implant's rim (margin {margin_deg}°)")
+            }
+            StabilitySpec::Cone { half_angle_deg } => {
+                format!("cone: the joint force within {half_angle_deg}° of the glenoid normal (a chosen angle, not a property of the implant)")
+            }
+            StabilitySpec::Soft { shear_area_mm2 } => {
+                format!("soft: shear of the joint force penalised, priced like a muscle of {shear_area_mm2} mm² PCSA")
+            }
+        };
+        let mut out = String::from("\n# Model parameters of the force sharing (assumptions, not data):\n");
+        out += &format!("#   sharing.stability = {stability}\n");
+        out += &format!("#   sharing.min_activation = {} (co-contraction assumption, every unit)\n", sh.min_activation);
+        for (name, a) in &sh.min_activation_by_unit {
+            out += &format!("#   sharing.min_activation_by_unit.{name} = {a} (co-contraction assumption)\n");
+        }
+        for (name, a) in sh.emg.iter().flat_map(|e| &e.min_activation_by_unit) {
+            out += &format!("#   sharing.emg.min_activation_by_unit.{name} = {a} (co-contraction assumption, EMG method)\n");
+        }
+        match sh.emg.as_ref().and_then(|e| e.bounds_factor) {
+            Some([lo, hi]) => out += &format!("#   sharing.emg.bounds_factor = [{lo}, {hi}] (EMG as bounds: {lo}·ā ≤ a ≤ {hi}·ā)\n"),
+            None if sh.methods.contains(&SharingMethod::Emg) => out += "#   sharing.emg.bounds_factor: none (EMG tracked in the cost, 0 ≤ a ≤ 1)\n",
+            None => {}
+        }
+        out
     }
 
     /// The resolved scenario as TOML (what `glenosim check` prints).
@@ -496,7 +648,8 @@ mod tests {
     #[test]
     fn empty_tables_mean_the_domain_defaults() {
         let s = parse("[implant]\n[mesh]\n[solver]\n[sharing]\n[kinematics]\n").unwrap().scenario;
-        assert_eq!(s.sharing.settings(), SharingSettings::default());
+        let rim = ImplantRim { glenoid_radius_mm: 30.0, rim_si_mm: 30.0, rim_ap_mm: 30.0 };
+        assert_eq!(s.sharing.settings(rim), SharingSettings::default());
         let newton = NewtonSettings::default();
         assert_eq!(
             (s.solver.max_iterations, s.solver.force_tolerance, s.solver.increment_tolerance_mm, s.solver.candidate_margin_mm),
@@ -505,7 +658,7 @@ mod tests {
         let c = MeshControls::default();
         assert_eq!((s.mesh.contact_size_mm, s.mesh.fine_radius_mm, s.mesh.growth, s.mesh.max_size_mm), (c.contact_size_mm, c.fine_radius_mm, c.growth, c.max_size_mm));
         assert_eq!(s.implant.glenoid_radius_mm, CapGeometry::default().glenoid_radius_mm);
-        let emg = parse("[sharing]\nmethods = [\"stress\"]\n[sharing.emg]\nfile = \"x.csv\"\n").unwrap().scenario.sharing.settings().emg;
+        let emg = parse("[sharing]\nmethods = [\"stress\"]\n[sharing.emg]\nfile = \"x.csv\"\n").unwrap().scenario.sharing.settings(rim).emg;
         assert_eq!(emg, EmgSettings::default());
     }
 
@@ -539,6 +692,49 @@ mod tests {
             let e = parse(text).unwrap_err().to_string();
             assert!(e.contains(key), "{text}: {e}");
         }
+    }
+
+    #[test]
+    fn the_old_stability_cone_key_says_what_to_write_instead() {
+        let e = parse("[sharing]\nstability_cone_deg = 25.0\n").unwrap_err().to_string();
+        assert!(e.contains("sharing.stability_cone_deg") && e.contains("test.toml"), "{e}");
+        assert!(e.contains(r#"stability = { kind = "cone", half_angle_deg = 25.0 }"#), "{e}");
+    }
+
+    #[test]
+    fn stability_kinds_parse_and_bad_values_name_their_key() {
+        for (text, want) in [
+            ("[sharing]\n", StabilitySpec::None),
+            ("[sharing]\nstability = { kind = \"none\" }\n", StabilitySpec::None),
+            ("[sharing]\nstability = { kind = \"implant\" }\n", StabilitySpec::Implant { margin_deg: 0.0 }),
+            ("[sharing]\nstability = { kind = \"implant\", margin_deg = 2.0 }\n", StabilitySpec::Implant { margin_deg: 2.0 }),
+            ("[sharing]\nstability = { kind = \"cone\", half_angle_deg = 20.0 }\n", StabilitySpec::Cone { half_angle_deg: 20.0 }),
+        ] {
+            assert_eq!(parse(text).unwrap().scenario.sharing.stability, want, "{text}");
+        }
+        for (text, key) in [
+            ("[sharing]\nstability = { kind = \"cone\", half_angle_deg = 95.0 }\n", "sharing.stability.half_angle_deg"),
+            // the default rim's smallest angle is asin(15/30) = 30°
+            ("[sharing]\nstability = { kind = \"implant\", margin_deg = 31.0 }\n", "sharing.stability.margin_deg"),
+            ("[sharing]\nmin_activation = 1.0\n", "sharing.min_activation"),
+            ("[sharing.min_activation_by_unit]\nsupraspinatus = -0.1\n", "sharing.min_activation_by_unit.supraspinatus"),
+        ] {
+            let e = parse(text).unwrap_err().to_string();
+            assert!(e.contains(key), "{text}: {e}");
+        }
+        let e = parse("[sharing]\nstability = { kind = \"cone\", half_angle = 20.0 }\n").unwrap_err().to_string();
+        assert!(e.contains("half_angle"), "{e}");
+        let e = parse("[sharing]\nstability = { kind = \"wall\" }\n").unwrap_err().to_string();
+        assert!(e.contains("wall"), "{e}");
+    }
+
+    #[test]
+    fn check_names_the_co_contraction_assumptions_as_model_parameters() {
+        let s = parse("[sharing]\nmin_activation = 0.02\n[sharing.min_activation_by_unit]\nsupraspinatus = 0.1\n").unwrap();
+        let note = s.model_parameters_note();
+        assert!(note.contains("Model parameters") && note.contains("sharing.min_activation = 0.02"), "{note}");
+        assert!(note.contains("sharing.min_activation_by_unit.supraspinatus = 0.1 (co-contraction assumption)"), "{note}");
+        assert!(note.contains("sharing.stability = none"), "{note}");
     }
 
     #[test]

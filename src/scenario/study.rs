@@ -9,7 +9,7 @@
 //! ```
 //!
 //! Keys are dotted paths into the scenario's tables (`implant.version_deg`,
-//! `sharing.stability_cone_deg`, `sharing.emg.untracked`). Variants are numbered in the
+//! `sharing.stability.half_angle_deg`, `sharing.emg.untracked`). Variants are numbered in the
 //! order of nested loops over the keys as written, the first key varying slowest.
 
 use serde::{Deserialize, Serialize};

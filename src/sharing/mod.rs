@@ -40,11 +40,33 @@
 //!
 //! Outputs say which muscles were EMG-driven ([`SharingSolution::emg_driven`]).
 //!
-//! **Stability cone** (optional, both criteria: `stability` of [`SharingProblem`] and [`EmgProblem`]).
-//! The joint force F = Σ fᵢdᵢ + F_other must push into the glenoid within a cone of half-angle β around
-//! its normal n: −n·F ≥ |(I − nnᵀ)F| / tan β, imposed on K inscribed facets wₖ·F ≤ 0 (linear in f, see
-//! [`StabilityCone`]). Infeasibility caused by the cone rather than the bounds is reported as such; the
-//! sensitivities hold active facets fixed like active bounds and take the derivatives of dᵢ and F_other.
+//! **Stability** (optional, both criteria), the choice of [`StabilityLimit`], on the joint force
+//! F = Σ fᵢdᵢ + F_other (what the humerus pushes onto the glenoid, n its outward normal):
+//! - hard limits, `stability` of [`SharingProblem`] and [`EmgProblem`] ([`StabilityCone`], module
+//!   `stability`): F inside a convex polygonal cone around −n, linear rows wₖ·F ≤ 0 of the QP. The cone
+//!   is either circular with a chosen half-angle β (−n·F ≥ |(I − nnᵀ)F| / tan β on K inscribed facets) or
+//!   the implant's own limit, the cone of articular normals inside the elliptical rim
+//!   ([`ImplantRim`]: angle θ_rim(φ) = asin(r(φ)/R) from −n along azimuth φ). Infeasibility caused by
+//!   the rows rather than the bounds is reported as such; the sensitivities hold active facets fixed
+//!   like active bounds and take the derivatives of dᵢ and F_other.
+//! - soft, `shear_penalty` ([`ShearPenalty`]): + (|P F| / A_s)² in the stress cost (divided by σ_ref²
+//!   in the EMG cost), P = I − nnᵀ; it changes the Hessian, so it needs [`QpAlgorithm::Direct`].
+//!
+//! [`SharingSolution::stability_active`] says whether a hard row holds with equality.
+//!
+//! **Lower bounds** (co-contraction assumptions, model parameters): a minimum activation a_min,i per
+//! unit (`min_activation`) and, for the EMG criterion, EMG as bounds λ_l āᵢ ≤ aᵢ ≤ λ_u āᵢ
+//! (`target_bounds_factor`). With lᵢ the lower bound (stress: lᵢ = a_min,i f_max,i, in N; EMG:
+//! lᵢ = max(a_min,i, λ_l āᵢ), an activation) they enter the QP exactly as a shift of the box:
+//!
+//! ```text
+//!     x = l + g,   0 ≤ g ≤ u − l,   ½ hᵢ (gᵢ − (tᵢ − lᵢ))²,   A g = b − A l,   G g ≤ ĝ − G l
+//! ```
+//!
+//! so the same box-QP core solves it. In the sensitivities the shifted data move with l as well
+//! (d t' = dt − dl, d b' = db − Σ(daᵢlᵢ + aᵢdlᵢ), ...) and dx = dl + dg; for the stress criterion
+//! dlᵢ = a_min,i df_max,i (f_max depends on the head position through force–length), for the EMG
+//! criterion the activation bounds are constant (the forces Fᵢaᵢ still move with Fᵢ).
 //!
 //! **Infeasible poses.** When no forces within the bounds balance q, the methods return
 //! [`SharingError::Infeasible`] with the unbalanced moment (the closest approach within the bounds); they never
@@ -57,13 +79,19 @@
 //! along each head translation.
 //!
 //! Submodules: [`spline`] (natural cubic splines of activation vs elevation), [`settings`] (what a study's
-//! sharing is: methods, algorithm, EMG treatment, stability cone). EMG CSV files are read by `input::emg_table`.
+//! sharing is: methods, algorithm, EMG treatment, stability choice), `stability` (the hard limits' facets,
+//! the implant rim, the shear penalty's rows), `qp` (the solver). EMG CSV files are read by `input::emg_table`.
 
 mod qp;
 pub mod settings;
 pub mod spline;
+mod stability;
 #[cfg(test)]
 mod tests;
+
+pub use stability::{
+    ConeShape, ImplantRim, ShearPenalty, StabilityCone, StabilityLimit, DEFAULT_CONE_FACETS, DEFAULT_SHEAR_AREA_MM2, SOFT_ACTIVE_REL_CHANGE,
+};
 
 use qp::{BoundState, BoxQp, BoxQpDirection, QpFailure, QpOutcome, SolveOptions, EQUILIBRIUM_REL_TOL};
 
@@ -85,130 +113,16 @@ pub struct SharingProblem<'a> {
     pub max_force_n: &'a [f64],
     /// Optional glenohumeral stability constraint on the joint force ([`StabilityCone`]).
     pub stability: Option<StabilityCone<'a>>,
-}
-
-/// Default number of facets of the polygonal stability cone.
-pub const DEFAULT_CONE_FACETS: usize = 16;
-
-/// The glenohumeral stability constraint: the force the humerus pushes onto the glenoid must point into
-/// the glenoid, within a cone of half-angle β around its normal (AnyBody's GHReactions; the RMR solver,
-/// Belli et al. 2023; the EPFL model).
-///
-/// With fᵢ the shared forces (for the EMG criterion fᵢ = Fᵢaᵢ), the force pushed onto the glenoid is
-///
-/// ```text
-///     F = Σᵢ fᵢ dᵢ + F_other                       (N)
-/// ```
-///
-/// and the constraint is −n·F ≥ |P F| / tan β with P = I − nnᵀ. It is imposed on the inscribed polygonal
-/// cone of K facets: with t₁, t₂ an orthonormal basis of the plane ⟂ n (t₁ = n × e / |n × e|, e the
-/// coordinate axis least aligned with n, t₂ = n × t₁) and eₖ = cos(2πk/K) t₁ + sin(2πk/K) t₂,
-///
-/// ```text
-///     wₖ·F ≤ 0,   wₖ = eₖ + tan β cos(π/K) n,     k = 0..K
-/// ```
-///
-/// i.e. eₖ·F + tan β cos(π/K) (n·F) ≤ 0. The factor cos(π/K) makes the polygon inscribed in the circular
-/// cone (its vertices lie on the cone, its facets inside), so every admitted F satisfies the circular
-/// constraint; without it the polygon would circumscribe the cone and admit up to β' = atan(tan β / cos(π/K)).
-/// The facets are linear in f: rows Σᵢ (wₖ·dᵢ) fᵢ ≤ −wₖ·F_other of the QP (module `qp`).
-#[derive(Clone, Copy, Debug)]
-pub struct StabilityCone<'a> {
-    /// Unit outward glenoid normal n, pointing towards the head (same frame as the lines of action).
-    pub axis: [f64; 3],
-    /// Half-angle β of the cone (degrees, in (0, 90)).
-    pub half_angle_deg: f64,
-    /// Number K of sides of the polygon (≥ 3; [`DEFAULT_CONE_FACETS`] = 16).
-    pub facets: usize,
-    /// Unit direction dᵢ in which each unit pulls the humerus.
-    pub lines_of_action: &'a [[f64; 3]],
-    /// Forces on the humerus that are not shared: weight, hand load, passive muscle tension (N).
-    pub other_force_n: [f64; 3],
-}
-
-impl StabilityCone<'_> {
-    fn check(&self, n: usize) -> Result<(), SharingError> {
-        check_len("stability.lines_of_action", self.lines_of_action.len(), n)?;
-        check_finite("stability.lines_of_action", self.lines_of_action.iter().flatten().copied())?;
-        check_finite("stability.other_force_n", self.other_force_n)?;
-        check_finite("stability.axis", self.axis)?;
-        if (norm3(self.axis) - 1.0).abs() > 1e-6 {
-            return Err(bad(format!("stability.axis has length {} (must be a unit vector)", norm3(self.axis))));
-        }
-        if !(self.half_angle_deg > 0.0 && self.half_angle_deg < 90.0) {
-            return Err(bad(format!("stability.half_angle_deg = {} must lie in (0, 90)", self.half_angle_deg)));
-        }
-        if self.facets < 3 {
-            return Err(bad(format!("stability.facets = {} must be at least 3", self.facets)));
-        }
-        Ok(())
-    }
-
-    /// The facet normals wₖ = eₖ + tan β cos(π/K) n (see the type doc).
-    pub fn facet_normals(&self) -> Vec<[f64; 3]> {
-        let n = self.axis;
-        let k = self.facets;
-        // the coordinate axis least aligned with n
-        let a = (0..3).min_by(|&i, &j| n[i].abs().total_cmp(&n[j].abs())).unwrap_or(0);
-        let mut e = [0.0; 3];
-        e[a] = 1.0;
-        let t1 = {
-            let c = cross3(n, e);
-            let l = norm3(c);
-            c.map(|x| x / l)
-        };
-        let t2 = cross3(n, t1);
-        let rho = self.half_angle_deg.to_radians().tan() * (std::f64::consts::PI / k as f64).cos();
-        (0..k)
-            .map(|i| {
-                let phi = 2.0 * std::f64::consts::PI * i as f64 / k as f64;
-                let (s, c) = phi.sin_cos();
-                [0, 1, 2].map(|l| c * t1[l] + s * t2[l] + rho * n[l])
-            })
-            .collect()
-    }
-
-    /// F = Σ fᵢdᵢ + F_other for the given forces.
-    pub fn joint_force_n(&self, forces_n: &[f64]) -> [f64; 3] {
-        let mut f = self.other_force_n;
-        for (d, &fi) in self.lines_of_action.iter().zip(forces_n) {
-            for l in 0..3 {
-                f[l] += fi * d[l];
-            }
-        }
-        f
-    }
-
-    /// Angle (degrees) between F and −n: 0 when F points straight into the glenoid.
-    pub fn angle_from_axis_deg(&self, forces_n: &[f64]) -> f64 {
-        let f = self.joint_force_n(forces_n);
-        let along = -dot3(f, self.axis);
-        let mut perp = f;
-        for l in 0..3 {
-            perp[l] += along * self.axis[l];
-        }
-        norm3(perp).atan2(along).to_degrees()
-    }
-
-    /// QP rows gₖᵢ = scaleᵢ (wₖ·dᵢ) and right-hand sides −wₖ·F_other (scaleᵢ = 1 for forces, Fᵢ for
-    /// activations).
-    fn rows(&self, scale: impl Fn(usize) -> f64) -> (Vec<Vec<f64>>, Vec<f64>) {
-        let w = self.facet_normals();
-        let rows = w
-            .iter()
-            .map(|wk| self.lines_of_action.iter().enumerate().map(|(i, d)| scale(i) * dot3(*wk, *d)).collect())
-            .collect();
-        let rhs = w.iter().map(|wk| -dot3(*wk, self.other_force_n)).collect();
-        (rows, rhs)
-    }
+    /// Optional soft stability criterion: a penalty on the joint force's shear ([`ShearPenalty`]); needs
+    /// [`QpAlgorithm::Direct`].
+    pub shear_penalty: Option<ShearPenalty<'a>>,
+    /// Minimum activation a_min,i ∈ [0, 1) of each unit, a co-contraction assumption: fᵢ ≥ a_min,i f_max,i
+    /// (module doc, lower bounds). Empty: 0 for every unit.
+    pub min_activation: &'a [f64],
 }
 
 fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 /// How the QP is solved. Both give the same forces: on 300 random 10-unit problems they differ by at
@@ -257,6 +171,15 @@ pub struct EmgProblem<'a> {
     pub untracked: UntrackedTreatment,
     /// Optional glenohumeral stability constraint on F = Σ Fᵢaᵢdᵢ + F_other ([`StabilityCone`]).
     pub stability: Option<StabilityCone<'a>>,
+    /// Optional soft stability criterion ([`ShearPenalty`], weighted by 1/σ_ref² like the untracked units);
+    /// needs [`QpAlgorithm::Direct`].
+    pub shear_penalty: Option<ShearPenalty<'a>>,
+    /// Minimum activation a_min,i ∈ [0, 1) of each unit (co-contraction assumption): aᵢ ≥ a_min,i. Empty:
+    /// 0 for every unit. A unit that cannot carry force (Fᵢ = 0, or excluded) keeps aᵢ = 0.
+    pub min_activation: &'a [f64],
+    /// EMG as bounds: with [λ_l, λ_u], every tracked unit has λ_l āᵢ ≤ aᵢ ≤ λ_u āᵢ (within [0, 1] and
+    /// above a_min,i). None: 0 ≤ aᵢ ≤ 1 only.
+    pub target_bounds_factor: Option<[f64; 2]>,
 }
 
 /// Muscle forces at one pose and how they were found.
@@ -266,7 +189,8 @@ pub struct SharingSolution {
     pub forces_n: Vec<f64>,
     /// fᵢ / F_max,i (stress: F_max = `max_force_n`; EMG: the activations aᵢ). 0 for units with zero max force.
     pub activations: Vec<f64>,
-    /// Unit at its lower bound (no force). Units with zero max force, or excluded, are reported here.
+    /// Unit at its lower bound (no force, or its minimum activation / EMG lower bound). Units with zero
+    /// max force, or excluded, are reported here.
     pub active_lower: Vec<bool>,
     /// Unit at its upper bound (f = f_max, or a = 1).
     pub active_upper: Vec<bool>,
@@ -293,6 +217,15 @@ pub struct SharingSolution {
     /// Rank of the moment-arm matrix of the units that can carry force (3 unless they all lie in a plane
     /// or a line; then the moment must lie in their span).
     pub moment_arm_rank: usize,
+}
+
+impl SharingSolution {
+    /// A hard stability row (a facet of the cone or of the implant's rim limit) holds with equality:
+    /// the joint force sits on the limit, so the forces (and the head position they produce) are set by
+    /// the limit, not by the criterion alone.
+    pub fn stability_active(&self) -> bool {
+        self.active_facets.iter().any(|&a| a)
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -386,17 +319,17 @@ fn map_failure(f: QpFailure, q: [f64; 3], cone: Option<&StabilityCone>) -> Shari
             );
             let message = match (by_rows, cone) {
                 (true, Some(c)) if size > EQUILIBRIUM_REL_TOL * q_size => format!(
-                    "the glenohumeral stability cone (half-angle {:.1}°, {} facets) makes the problem infeasible: \
+                    "{} makes the problem infeasible: \
                      muscle forces within their bounds can balance the external moment (|q| = {q_size:.4} N·mm), \
                      but not with the joint force inside the cone; with the cone {closest}",
-                    c.half_angle_deg, c.facets
+                    c.describe()
                 ),
                 (true, Some(c)) => format!(
-                    "the glenohumeral stability cone (half-angle {:.1}°, {} facets) makes the problem infeasible: \
+                    "{} makes the problem infeasible: \
                      muscle forces within their bounds can balance the external moment (|q| = {q_size:.4} N·mm), \
                      but no forces within their bounds bring the joint force into the cone at all (the forces \
                      not shared, |F_other| = {:.1} N, push it out)",
-                    c.half_angle_deg, c.facets, norm3(c.other_force_n)
+                    c.describe(), norm3(c.other_force_n)
                 ),
                 _ => format!(
                     "no muscle forces within their bounds balance the external moment (|q| = {q_size:.4} N·mm); {closest}"
@@ -410,6 +343,7 @@ fn map_failure(f: QpFailure, q: [f64; 3], cone: Option<&StabilityCone>) -> Shari
 
 fn stress_qp(p: &SharingProblem) -> BoxQp {
     let (rows, rows_rhs) = p.stability.map(|c| c.rows(|_| 1.0)).unwrap_or_default();
+    let (penalty_rows, penalty_rhs) = p.shear_penalty.map(|s| s.rows(|_| 1.0)).unwrap_or_default();
     BoxQp {
         cols: p.moment_arms_mm.to_vec(),
         b: p.external_moment_nmm.map(|c| -c),
@@ -418,13 +352,20 @@ fn stress_qp(p: &SharingProblem) -> BoxQp {
         u: p.max_force_n.to_vec(),
         rows,
         rows_rhs,
+        penalty_rows,
+        penalty_rhs,
+        penalty_weight: p.shear_penalty.map_or(0.0, |s| 1.0 / (s.shear_area_mm2 * s.shear_area_mm2)),
     }
 }
 
 fn check_stress(p: &SharingProblem) -> Result<usize, SharingError> {
     let n = check_common(p.moment_arms_mm, p.external_moment_nmm, p.pcsa_mm2, "max_force_n", p.max_force_n)?;
+    check_min_activation(p.min_activation, n)?;
     if let Some(c) = &p.stability {
         c.check(n)?;
+    }
+    if let Some(s) = &p.shear_penalty {
+        s.check(n)?;
     }
     Ok(n)
 }
@@ -436,7 +377,9 @@ fn share_stress_with(
     opts: &SolveOptions,
 ) -> Result<SharingSolution, SharingError> {
     let n = check_stress(p)?;
-    let out = qp::solve(&stress_qp(p), algorithm, opts)
+    needs_direct(p.shear_penalty.is_some(), algorithm)?;
+    let lower = stress_lower_bounds(p);
+    let out = solve_shifted(&stress_qp(p), &lower, algorithm, opts)
         .map_err(|f| map_failure(f, p.external_moment_nmm, p.stability.as_ref()))?;
     let activations =
         (0..n).map(|i| if p.max_force_n[i] > 0.0 { out.x[i] / p.max_force_n[i] } else { 0.0 }).collect();
@@ -492,6 +435,12 @@ fn check_emg(p: &EmgProblem) -> Result<usize, SharingError> {
             }
         }
     }
+    check_min_activation(p.min_activation, n)?;
+    if let Some([lo, hi]) = p.target_bounds_factor {
+        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+            return Err(bad(format!("target_bounds_factor = [{lo}, {hi}] must satisfy 0 ≤ λ_l ≤ λ_u")));
+        }
+    }
     if let UntrackedTreatment::StressCriterion { reference_stress_mpa } = p.untracked {
         if !(reference_stress_mpa.is_finite() && reference_stress_mpa > 0.0) {
             return Err(bad(format!("reference_stress_mpa = {reference_stress_mpa} must be positive and finite")));
@@ -499,6 +448,9 @@ fn check_emg(p: &EmgProblem) -> Result<usize, SharingError> {
     }
     if let Some(c) = &p.stability {
         c.check(n)?;
+    }
+    if let Some(s) = &p.shear_penalty {
+        s.check(n)?;
     }
     Ok(n)
 }
@@ -508,6 +460,12 @@ fn emg_qp(p: &EmgProblem) -> BoxQp {
     let n = p.moment_arms_mm.len();
     let (rows, rows_rhs) =
         p.stability.map(|c| c.rows(|i| p.force_at_full_activation_n[i])).unwrap_or_default();
+    let (penalty_rows, penalty_rhs) =
+        p.shear_penalty.map(|s| s.rows(|i| p.force_at_full_activation_n[i])).unwrap_or_default();
+    let sigma_ref = match p.untracked {
+        UntrackedTreatment::StressCriterion { reference_stress_mpa } => reference_stress_mpa,
+        UntrackedTreatment::Excluded => DEFAULT_REFERENCE_STRESS_MPA,
+    };
     let mut qp = BoxQp {
         cols: (0..n).map(|i| p.moment_arms_mm[i].map(|c| c * p.force_at_full_activation_n[i])).collect(),
         b: p.external_moment_nmm.map(|c| -c),
@@ -516,6 +474,9 @@ fn emg_qp(p: &EmgProblem) -> BoxQp {
         u: vec![1.0; n],
         rows,
         rows_rhs,
+        penalty_rows,
+        penalty_rhs,
+        penalty_weight: p.shear_penalty.map_or(0.0, |s| 1.0 / (s.shear_area_mm2 * sigma_ref).powi(2)),
     };
     for i in 0..n {
         let f_full = p.force_at_full_activation_n[i];
@@ -533,9 +494,149 @@ fn emg_qp(p: &EmgProblem) -> BoxQp {
     qp
 }
 
+/// The EMG QP with its activation bounds: lᵢ = max(a_min,i, λ_l āᵢ), uᵢ = min(1, λ_u āᵢ) for tracked
+/// units with bound factors, lᵢ = a_min,i otherwise; a unit that cannot carry force (uᵢ = 0) keeps
+/// lᵢ = 0. An lᵢ above uᵢ is an error naming the unit: the assumptions contradict each other.
+fn emg_qp_and_lower(p: &EmgProblem) -> Result<(BoxQp, Vec<f64>), SharingError> {
+    let mut qp = emg_qp(p);
+    let n = qp.u.len();
+    let mut lower = vec![0.0; n];
+    for i in 0..n {
+        if qp.u[i] == 0.0 {
+            continue;
+        }
+        lower[i] = min_activation_of(p.min_activation, i);
+        if let (Some([lo, hi]), Some(target)) = (p.target_bounds_factor, p.target_activation[i]) {
+            lower[i] = lower[i].max(lo * target);
+            qp.u[i] = qp.u[i].min(hi * target);
+        }
+        if lower[i] > qp.u[i] {
+            return Err(bad(format!(
+                "unit {i}: its lower activation bound {:.4} (minimum activation, or λ_l times its EMG) exceeds \
+                 its upper bound {:.4} (λ_u times its EMG, or 1)",
+                lower[i], qp.u[i]
+            )));
+        }
+    }
+    Ok((qp, lower))
+}
+
+/// The soft criterion changes the Hessian, which only the direct algorithm carries (module `qp`).
+fn needs_direct(penalty: bool, algorithm: QpAlgorithm) -> Result<(), SharingError> {
+    if penalty && algorithm == QpAlgorithm::NullSpace {
+        return Err(bad(
+            "the soft stability criterion (a penalty on the joint force's shear) needs the direct algorithm: the \
+             null-space algorithm is the pseudo-inverse of a diagonal cost"
+                .into(),
+        ));
+    }
+    Ok(())
+}
+
+/// a_min,i, 0 when the slice is empty.
+fn min_activation_of(min_activation: &[f64], i: usize) -> f64 {
+    min_activation.get(i).copied().unwrap_or(0.0)
+}
+
+fn check_min_activation(min_activation: &[f64], n: usize) -> Result<(), SharingError> {
+    if min_activation.is_empty() {
+        return Ok(());
+    }
+    check_len("min_activation", min_activation.len(), n)?;
+    if let Some(i) = min_activation.iter().position(|a| !(0.0..1.0).contains(a)) {
+        return Err(bad(format!("min_activation[{i}] = {} must lie in [0, 1)", min_activation[i])));
+    }
+    Ok(())
+}
+
+/// Lower force bounds of the stress criterion, lᵢ = a_min,i f_max,i.
+fn stress_lower_bounds(p: &SharingProblem) -> Vec<f64> {
+    (0..p.max_force_n.len()).map(|i| min_activation_of(p.min_activation, i) * p.max_force_n[i]).collect()
+}
+
+/// The QP with lower bounds l ≤ x ≤ u as the box QP in g = x − l ≥ 0 (module doc, lower bounds).
+fn shift_box(qp: &BoxQp, lower: &[f64]) -> BoxQp {
+    let mut s = qp.clone();
+    for (i, &l) in lower.iter().enumerate() {
+        if l == 0.0 {
+            continue;
+        }
+        s.t[i] -= l;
+        s.u[i] -= l;
+        for k in 0..3 {
+            s.b[k] -= qp.cols[i][k] * l;
+        }
+        for (rhs, row) in s.rows_rhs.iter_mut().zip(&qp.rows) {
+            *rhs -= row[i] * l;
+        }
+        for (rhs, row) in s.penalty_rhs.iter_mut().zip(&qp.penalty_rows) {
+            *rhs -= row[i] * l;
+        }
+    }
+    s
+}
+
+/// Solves the QP with lower bounds `lower` exactly, through the shifted box QP; x = l + g.
+fn solve_shifted(qp: &BoxQp, lower: &[f64], algorithm: QpAlgorithm, opts: &SolveOptions) -> Result<QpOutcome, QpFailure> {
+    if lower.iter().all(|&l| l == 0.0) {
+        return qp::solve(qp, algorithm, opts);
+    }
+    let mut out = qp::solve(&shift_box(qp, lower), algorithm, opts)?;
+    for (i, x) in out.x.iter_mut().enumerate() {
+        // a unit at its upper bound gets uᵢ exactly, as without the shift
+        *x = if out.state[i] == BoundState::Upper { qp.u[i] } else { *x + lower[i] };
+    }
+    Ok(out)
+}
+
+/// Sensitivity of the QP with lower bounds: the shifted QP's data move with l too, d t' = dt − dl,
+/// d u' = du − dl, d b' = db − Σ (daᵢ lᵢ + aᵢ dlᵢ), d ĝ' = dĝ − Σ (d gₖᵢ lᵢ + gₖᵢ dlᵢ), and dx = dl + dg.
+fn sensitivity_shifted(
+    qp: &BoxQp,
+    lower: &[f64],
+    d_lower: &[f64],
+    state: &[BoundState],
+    row_active: &[bool],
+    dir: &BoxQpDirection,
+) -> Result<Vec<f64>, SharingError> {
+    let mut d = BoxQpDirection {
+        d_cols: dir.d_cols.clone(),
+        d_b: dir.d_b,
+        d_h: dir.d_h.clone(),
+        d_t: dir.d_t.clone(),
+        d_u: dir.d_u.clone(),
+        d_rows: dir.d_rows.clone(),
+        d_rows_rhs: dir.d_rows_rhs.clone(),
+        d_penalty_rows: dir.d_penalty_rows.clone(),
+        d_penalty_rhs: dir.d_penalty_rhs.clone(),
+    };
+    for i in 0..lower.len() {
+        let (l, dl) = (lower[i], d_lower[i]);
+        if l == 0.0 && dl == 0.0 {
+            continue;
+        }
+        d.d_t[i] -= dl;
+        d.d_u[i] -= dl;
+        for k in 0..3 {
+            d.d_b[k] -= dir.d_cols[i][k] * l + qp.cols[i][k] * dl;
+        }
+        for (k, rhs) in d.d_rows_rhs.iter_mut().enumerate() {
+            *rhs -= dir.d_rows[k][i] * l + qp.rows[k][i] * dl;
+        }
+        for (k, rhs) in d.d_penalty_rhs.iter_mut().enumerate() {
+            *rhs -= dir.d_penalty_rows[k][i] * l + qp.penalty_rows[k][i] * dl;
+        }
+    }
+    let dg = qp::sensitivity(&shift_box(qp, lower), state, row_active, &d)
+        .map_err(|message| SharingError::Solver { message })?;
+    Ok(dg.iter().zip(d_lower).map(|(g, l)| g + l).collect())
+}
+
 fn share_emg_with(p: &EmgProblem, algorithm: QpAlgorithm, opts: &SolveOptions) -> Result<SharingSolution, SharingError> {
     let n = check_emg(p)?;
-    let out = qp::solve(&emg_qp(p), algorithm, opts)
+    needs_direct(p.shear_penalty.is_some(), algorithm)?;
+    let (qp, lower) = emg_qp_and_lower(p)?;
+    let out = solve_shifted(&qp, &lower, algorithm, opts)
         .map_err(|f| map_failure(f, p.external_moment_nmm, p.stability.as_ref()))?;
     let forces: Vec<f64> = (0..n).map(|i| p.force_at_full_activation_n[i] * out.x[i]).collect();
     let emg_driven = p.target_activation.iter().map(|t| t.is_some()).collect();
@@ -581,11 +682,11 @@ fn cone_direction(
     };
     check_len("d_lines_of_action", d_lines_of_action.len(), n)?;
     check_finite("d_lines_of_action", d_lines_of_action.iter().flatten().copied())?;
-    if solution.active_facets.len() != c.facets {
+    if solution.active_facets.len() != c.facets() {
         return Err(bad(format!(
             "solution has {} facet flags for a cone of {} facets",
             solution.active_facets.len(),
-            c.facets
+            c.facets()
         )));
     }
     let w = c.facet_normals();
@@ -599,6 +700,24 @@ fn cone_direction(
         .collect();
     let d_rhs = w.iter().map(|wk| -dot3(*wk, d_other_force_n)).collect();
     Ok((solution.active_facets.clone(), d_rows, d_rhs))
+}
+
+/// Derivative of the penalty rows along the direction (empty without a penalty).
+#[allow(clippy::type_complexity)]
+fn penalty_direction(
+    penalty: Option<&ShearPenalty>,
+    n: usize,
+    d_lines_of_action: &[[f64; 3]],
+    d_other_force_n: [f64; 3],
+    scale: impl Fn(usize) -> f64,
+    d_scale: impl Fn(usize) -> f64,
+) -> Result<(Vec<Vec<f64>>, Vec<f64>), SharingError> {
+    let Some(s) = penalty else {
+        return Ok((vec![], vec![]));
+    };
+    check_len("d_lines_of_action", d_lines_of_action.len(), n)?;
+    check_finite("d_lines_of_action", d_lines_of_action.iter().flatten().copied())?;
+    Ok(s.d_rows(d_lines_of_action, d_other_force_n, scale, d_scale))
 }
 
 /// ∂f along one direction of the stress-problem data, with the active set of `solution` held fixed:
@@ -624,6 +743,8 @@ pub fn stress_sensitivity(
     let state = state_of(solution, n)?;
     let (row_active, d_rows, d_rows_rhs) =
         cone_direction(p.stability.as_ref(), solution, n, d_lines_of_action, d_other_force_n, |_| 1.0, |_| 0.0)?;
+    let (d_penalty_rows, d_penalty_rhs) =
+        penalty_direction(p.shear_penalty.as_ref(), n, d_lines_of_action, d_other_force_n, |_| 1.0, |_| 0.0)?;
     let dir = BoxQpDirection {
         d_cols: d_moment_arms_mm.to_vec(),
         d_b: d_external_moment_nmm.map(|c| -c),
@@ -632,8 +753,13 @@ pub fn stress_sensitivity(
         d_u: d_max_force_n.to_vec(),
         d_rows,
         d_rows_rhs,
+        d_penalty_rows,
+        d_penalty_rhs,
     };
-    qp::sensitivity(&stress_qp(p), &state, &row_active, &dir).map_err(|message| SharingError::Solver { message })
+    // l = a_min f_max moves with f_max: dl = a_min df_max
+    let lower = stress_lower_bounds(p);
+    let d_lower: Vec<f64> = (0..n).map(|i| min_activation_of(p.min_activation, i) * d_max_force_n[i]).collect();
+    sensitivity_shifted(&stress_qp(p), &lower, &d_lower, &state, &row_active, &dir)
 }
 
 /// ∂f along one direction of the EMG-problem data (R, q and F, the force at full activation, and with a
@@ -655,7 +781,7 @@ pub fn emg_sensitivity(
     check_len("d_force_at_full_activation_n", d_force_at_full_activation_n.len(), n)?;
     check_len("solution.activations", solution.activations.len(), n)?;
     let state = state_of(solution, n)?;
-    let qp = emg_qp(p);
+    let (qp, lower) = emg_qp_and_lower(p)?;
     let f_full = p.force_at_full_activation_n;
     let d_f_full = d_force_at_full_activation_n;
     let (row_active, d_rows, d_rows_rhs) = cone_direction(
@@ -667,6 +793,8 @@ pub fn emg_sensitivity(
         |i| f_full[i],
         |i| d_f_full[i],
     )?;
+    let (d_penalty_rows, d_penalty_rhs) =
+        penalty_direction(p.shear_penalty.as_ref(), n, d_lines_of_action, d_other_force_n, |i| f_full[i], |i| d_f_full[i])?;
     let mut d_h = vec![0.0; n];
     if let UntrackedTreatment::StressCriterion { reference_stress_mpa } = p.untracked {
         for i in 0..n {
@@ -689,7 +817,10 @@ pub fn emg_sensitivity(
         d_u: vec![0.0; n],
         d_rows,
         d_rows_rhs,
+        d_penalty_rows,
+        d_penalty_rhs,
     };
-    let d_a = qp::sensitivity(&qp, &state, &row_active, &dir).map_err(|message| SharingError::Solver { message })?;
+    // the activation bounds do not depend on the data (dl = 0); the forces' do, through Fᵢ
+    let d_a = sensitivity_shifted(&qp, &lower, &vec![0.0; n], &state, &row_active, &dir)?;
     Ok((0..n).map(|i| d_f_full[i] * solution.activations[i] + f_full[i] * d_a[i]).collect())
 }

@@ -20,6 +20,15 @@
 //! rows, so every formula of the polish and the sensitivity holds with aᵢ → cᵢ, λ → η, b → [b; ĝ_active].
 //! The polish drops an active row whose ν < 0 and adds an inactive row that x violates.
 //!
+//! **Penalty rows** (optional, the soft stability criterion): ½ w Σₖ (pₖᵀx − πₖ)² is added to the
+//! objective (k = 1..2: the shear components of the joint force). The direct QP carries it in its
+//! Hessian, P = diag(h) + w PᵣᵀPᵣ (Pᵣ the rows pₖ), linear term −h∘t − w Pᵣᵀπ. The polish and the
+//! sensitivity keep their separable form with one auxiliary variable per row, sₖ = pₖᵀx − πₖ, free
+//! (no bounds), weight w and target 0: the rows pₖᵀx − sₖ = πₖ join the equality, so the constraint
+//! columns become cᵢ = [aᵢ; pₖᵢ; gₖᵢ (k active)] for x and [0; −eₖ; 0] for sₖ, and every formula below
+//! holds unchanged. The null-space algorithm has no such form (its x₀ is the pseudo-inverse of a
+//! diagonal cost) and refuses a problem with penalty rows.
+//!
 //! Variables with uᵢ = 0 are fixed at 0 and removed before the QP ("movable" variables remain).
 //!
 //! **Scaling.** The QP is solved in scaled variables x̃ = x/X (X = max uᵢ), with the objective divided by
@@ -129,6 +138,12 @@ pub(crate) struct BoxQp {
     pub rows: Vec<Vec<f64>>,
     /// Right-hand sides ĝₖ of `rows`.
     pub rows_rhs: Vec<f64>,
+    /// Rows pₖ (n entries each) of the penalty ½ w Σₖ (pₖᵀx − πₖ)²; empty for none.
+    pub penalty_rows: Vec<Vec<f64>>,
+    /// πₖ of `penalty_rows`.
+    pub penalty_rhs: Vec<f64>,
+    /// w of the penalty (≥ 0, in the objective's units per square of the rows' units).
+    pub penalty_weight: f64,
 }
 
 /// Derivative of the data of a [`BoxQp`] along one direction.
@@ -141,6 +156,9 @@ pub(crate) struct BoxQpDirection {
     /// d gₖ and d ĝₖ (same shapes as `rows`, `rows_rhs`).
     pub d_rows: Vec<Vec<f64>>,
     pub d_rows_rhs: Vec<f64>,
+    /// d pₖ and d πₖ of the penalty rows (w is constant).
+    pub d_penalty_rows: Vec<Vec<f64>>,
+    pub d_penalty_rhs: Vec<f64>,
 }
 
 #[derive(Clone, Debug)]
@@ -226,6 +244,11 @@ struct Scaled {
     /// general rows on the movable variables, scaled: g̃ₖⱼ = gₖ,idx[j] X / S, rhs ĝₖ / S
     g: Vec<Vec<f64>>,
     g_rhs: Vec<f64>,
+    /// penalty rows scaled like the general rows: p̃ₖⱼ = pₖ,idx[j] X / S_p, π̃ₖ = πₖ / S_p, and weight
+    /// w̃ = w S_p² / (max hᵢX²), so that ½ w̃ (p̃ᵀx̃ − π̃)² is the penalty over the objective's scale
+    pen: Vec<Vec<f64>>,
+    pen_rhs: Vec<f64>,
+    pen_weight: f64,
     x_scale: f64,
     moment_scale: f64,
 }
@@ -248,7 +271,14 @@ impl Scaled {
         if row_scale == 0.0 {
             row_scale = 1.0;
         }
+        let mut pen_scale = qp.penalty_rows.iter().flat_map(|r| idx.iter().map(|&i| r[i].abs() * x_scale)).fold(0.0, f64::max);
+        if pen_scale == 0.0 {
+            pen_scale = 1.0;
+        }
         Scaled {
+            pen: qp.penalty_rows.iter().map(|r| idx.iter().map(|&i| r[i] * x_scale / pen_scale).collect()).collect(),
+            pen_rhs: qp.penalty_rhs.iter().map(|v| v / pen_scale).collect(),
+            pen_weight: qp.penalty_weight * pen_scale * pen_scale / h_scale,
             g: qp.rows.iter().map(|r| idx.iter().map(|&i| r[i] * x_scale / row_scale).collect()).collect(),
             g_rhs: qp.rows_rhs.iter().map(|v| v / row_scale).collect(),
             a: idx.iter().map(|&i| qp.cols[i].map(|c| c * ax)).collect(),
@@ -341,22 +371,42 @@ impl Scaled {
 // ---------------------------------------------------------------------------------------------
 // linear algebra on the free set
 
-/// The constraint columns of an active set: cⱼ = [aⱼ; g_kⱼ for the active rows k] (3 + #active entries),
-/// and the matching right-hand side [b; ĝₖ].
-fn extended_cols(a: &[[f64; 3]], g: &[Vec<f64>], row_active: &[bool]) -> Vec<Vec<f64>> {
-    (0..a.len())
+/// The constraint columns of an active set: cⱼ = [aⱼ; p_kⱼ for the penalty rows; g_kⱼ for the active
+/// rows k] (3 + #penalty + #active entries), then one column [0; −eₖ; 0] per penalty row (its auxiliary
+/// variable, module doc) when `with_aux`; and the matching right-hand side [b; πₖ; ĝₖ].
+fn extended_cols(a: &[[f64; 3]], pen: &[Vec<f64>], g: &[Vec<f64>], row_active: &[bool], with_aux: bool) -> Vec<Vec<f64>> {
+    let mut cols: Vec<Vec<f64>> = (0..a.len())
         .map(|j| {
             let mut c = a[j].to_vec();
+            c.extend(pen.iter().map(|p| p[j]));
             c.extend((0..g.len()).filter(|&k| row_active[k]).map(|k| g[k][j]));
             c
         })
-        .collect()
+        .collect();
+    if with_aux {
+        let dim = 3 + pen.len() + row_active.iter().filter(|&&r| r).count();
+        for k in 0..pen.len() {
+            let mut c = vec![0.0; dim];
+            c[3 + k] = -1.0;
+            cols.push(c);
+        }
+    }
+    cols
 }
 
-fn extended_rhs(b: [f64; 3], g_rhs: &[f64], row_active: &[bool]) -> Vec<f64> {
+fn extended_rhs(b: [f64; 3], pen_rhs: &[f64], g_rhs: &[f64], row_active: &[bool]) -> Vec<f64> {
     let mut r = b.to_vec();
+    r.extend_from_slice(pen_rhs);
     r.extend((0..g_rhs.len()).filter(|&k| row_active[k]).map(|k| g_rhs[k]));
     r
+}
+
+/// h, t, u and the state of the variables extended by the penalty's auxiliary variables (weight w, target
+/// 0, unbounded, always free).
+fn extended_vars(h: &[f64], t: &[f64], u: &[f64], state: &[BoundState], np: usize, w: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<BoundState>) {
+    let ext = |v: &[f64], x: f64| v.iter().copied().chain(std::iter::repeat_n(x, np)).collect::<Vec<f64>>();
+    let st = state.iter().copied().chain(std::iter::repeat_n(BoundState::Free, np)).collect();
+    (ext(h, w), ext(t, 0.0), ext(u, f64::INFINITY), st)
 }
 
 fn dotv(a: &[f64], b: &[f64]) -> f64 {
@@ -676,8 +726,18 @@ fn solve_direct_qp(s: &Scaled, basis: &RangeBasis, accuracy: Accuracy) -> Result
     };
     let eq_rhs: Vec<f64> =
         (0..r).map(|k| if r == 3 { s.b[k] } else { dot3(basis.u_r[k], s.b) }).collect();
-    let p = CscMatrix::new(m, m, (0..=m).collect(), (0..m).collect(), s.h.clone());
-    let c: Vec<f64> = (0..m).map(|j| -s.h[j] * s.t[j]).collect();
+    // P = diag(h̃) + w̃ P̃ᵀP̃, c = −h̃∘t̃ − w̃ P̃ᵀπ̃ (the penalty rows, module doc)
+    let p = if s.pen.is_empty() {
+        CscMatrix::new(m, m, (0..=m).collect(), (0..m).collect(), s.h.clone())
+    } else {
+        dense_sym_upper(m, |i, j| {
+            let diag = if i == j { s.h[i] } else { 0.0 };
+            diag + s.pen_weight * s.pen.iter().map(|pk| pk[i] * pk[j]).sum::<f64>()
+        })
+    };
+    let c: Vec<f64> = (0..m)
+        .map(|j| -s.h[j] * s.t[j] - s.pen_weight * s.pen.iter().zip(&s.pen_rhs).map(|(pk, r)| pk[j] * r).sum::<f64>())
+        .collect();
     let np = s.p();
     let mut colptr = vec![0];
     let mut rowval = Vec::with_capacity((r + 2 + np) * m);
@@ -749,9 +809,11 @@ fn polish_from(
     let m = s.m();
     let np = s.p();
     for _ in 0..POLISH_MAX_ITER {
-        let cols = extended_cols(&s.a, &s.g, &row_active);
-        let rhs = extended_rhs(s.b, &s.g_rhs, &row_active);
-        let (_, eta) = multiplier_on_set(&cols, &rhs, &s.h, &s.t, &s.u, &state)?;
+        let npen = s.pen.len();
+        let cols = extended_cols(&s.a, &s.pen, &s.g, &row_active, true);
+        let rhs = extended_rhs(s.b, &s.pen_rhs, &s.g_rhs, &row_active);
+        let (h, t, u, st) = extended_vars(&s.h, &s.t, &s.u, &state, npen, s.pen_weight);
+        let (_, eta) = multiplier_on_set(&cols, &rhs, &h, &t, &u, &st)?;
         let y: Vec<f64> = (0..m).map(|j| s.t[j] + dotv(&cols[j], &eta) / s.h[j]).collect();
         // x of the current set (before any change), for the row checks
         let x: Vec<f64> = (0..m)
@@ -789,7 +851,7 @@ fn polish_from(
         }
         // general rows: an active row keeps a multiplier ν = −η ≥ 0; an inactive one must hold
         let eta_scale = eta.iter().fold(1.0f64, |a, &v| a.max(v.abs()));
-        let mut pos = 3;
+        let mut pos = 3 + npen;
         for k in 0..np {
             if row_active[k] {
                 if eta[pos] > POLISH_BOUND_TOL * eta_scale {
@@ -927,6 +989,11 @@ pub(crate) fn solve(qp: &BoxQp, method: QpAlgorithm, opts: &SolveOptions) -> Res
         return Err(QpFailure::Infeasible { unbalanced: qp.b.map(|c| -c), by_rows: norm3(qp.b) == 0.0 });
     }
 
+    if method == QpAlgorithm::NullSpace && !s.pen.is_empty() {
+        return Err(QpFailure::Solver(
+            "the null-space algorithm cannot carry a penalty on the joint force (use the direct algorithm)".into(),
+        ));
+    }
     let basis = range_basis(&s).map_err(QpFailure::Solver)?;
     let rank = basis.rank;
 
@@ -1046,26 +1113,36 @@ pub(crate) fn sensitivity(
     d: &BoxQpDirection,
 ) -> Result<Vec<f64>, String> {
     let n = qp.u.len();
-    let cols = extended_cols(&qp.cols, &qp.rows, row_active);
-    let d_cols = extended_cols(&d.d_cols, &d.d_rows, row_active);
-    let rhs = extended_rhs(qp.b, &qp.rows_rhs, row_active);
-    let (gram, lambda) = multiplier_on_set(&cols, &rhs, &qp.h, &qp.t, &qp.u, state)
+    let npen = qp.penalty_rows.len();
+    let cols = extended_cols(&qp.cols, &qp.penalty_rows, &qp.rows, row_active, true);
+    let d_cols = extended_cols(&d.d_cols, &d.d_penalty_rows, &d.d_rows, row_active, true)
+        .into_iter()
+        .enumerate()
+        .map(|(i, c)| if i < n { c } else { vec![0.0; c.len()] }) // the auxiliary columns are constant
+        .collect::<Vec<_>>();
+    let rhs = extended_rhs(qp.b, &qp.penalty_rhs, &qp.rows_rhs, row_active);
+    let (h, t, u, state) = extended_vars(&qp.h, &qp.t, &qp.u, state, npen, qp.penalty_weight);
+    let zeros = vec![0.0; npen];
+    let d_h: Vec<f64> = d.d_h.iter().chain(&zeros).copied().collect();
+    let d_t: Vec<f64> = d.d_t.iter().chain(&zeros).copied().collect();
+    let d_u: Vec<f64> = d.d_u.iter().chain(&zeros).copied().collect();
+    let (gram, lambda) = multiplier_on_set(&cols, &rhs, &h, &t, &u, &state)
         .ok_or_else(|| "SVD of the free-set constraint matrix failed".to_string())?;
-    let mut v = extended_rhs(d.d_b, &d.d_rows_rhs, row_active); // d(rhs) − dG λ
-    for i in 0..n {
+    let mut v = extended_rhs(d.d_b, &d.d_penalty_rhs, &d.d_rows_rhs, row_active); // d(rhs) − dG λ
+    for i in 0..n + npen {
         match state[i] {
             BoundState::Upper => {
-                axpyv(&mut v, -qp.u[i], &d_cols[i]);
-                axpyv(&mut v, -d.d_u[i], &cols[i]);
+                axpyv(&mut v, -u[i], &d_cols[i]);
+                axpyv(&mut v, -d_u[i], &cols[i]);
             }
             BoundState::Free => {
-                axpyv(&mut v, -qp.t[i], &d_cols[i]);
-                axpyv(&mut v, -d.d_t[i], &cols[i]);
+                axpyv(&mut v, -t[i], &d_cols[i]);
+                axpyv(&mut v, -d_t[i], &cols[i]);
                 let a_l = dotv(&cols[i], &lambda);
                 let da_l = dotv(&d_cols[i], &lambda);
-                axpyv(&mut v, -a_l / qp.h[i], &d_cols[i]);
-                axpyv(&mut v, -da_l / qp.h[i], &cols[i]);
-                axpyv(&mut v, a_l * d.d_h[i] / (qp.h[i] * qp.h[i]), &cols[i]);
+                axpyv(&mut v, -a_l / h[i], &d_cols[i]);
+                axpyv(&mut v, -da_l / h[i], &cols[i]);
+                axpyv(&mut v, a_l * d_h[i] / (h[i] * h[i]), &cols[i]);
             }
             BoundState::Lower => {}
         }
@@ -1075,8 +1152,7 @@ pub(crate) fn sensitivity(
         .map(|i| match state[i] {
             BoundState::Free => {
                 let a_l = dotv(&cols[i], &lambda);
-                d.d_t[i] + (dotv(&d_cols[i], &lambda) + dotv(&cols[i], &d_lambda)) / qp.h[i]
-                    - a_l * d.d_h[i] / (qp.h[i] * qp.h[i])
+                d_t[i] + (dotv(&d_cols[i], &lambda) + dotv(&cols[i], &d_lambda)) / h[i] - a_l * d_h[i] / (h[i] * h[i])
             }
             BoundState::Upper => d.d_u[i],
             BoundState::Lower => 0.0,

@@ -1,6 +1,6 @@
 //! What the force sharing of a study is: which methods run side by side over the same poses,
 //! how their QPs are solved, how units without EMG are treated, and the glenohumeral
-//! stability cone. `scenario` builds it from `[sharing]`; its `Default` is what an empty
+//! stability choice. `scenario` builds it from `[sharing]`; its `Default` is what an empty
 //! `[sharing]` table (or none) means, and the scenario's defaults are taken from it.
 //!
 //! New options (further constraints, criteria) are new fields here with their default in
@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{QpAlgorithm, UntrackedTreatment};
+use super::{QpAlgorithm, StabilityLimit, UntrackedTreatment};
 
 /// A force-sharing method of the abduction study (its name is the scenario's and the
 /// results' label).
@@ -60,13 +60,13 @@ pub struct SharingSettings {
     pub algorithm: QpAlgorithm,
     /// The EMG method's treatment of untracked units and of elevations outside its table.
     pub emg: EmgSettings,
-    /// Half-angle (degrees) of the stability cone around the glenoid normal that the joint
-    /// force must stay in. Default: none (the criterion alone shares the load).
-    pub stability_cone_deg: Option<f64>,
+    /// The glenohumeral stability choice on the joint force (`StabilityLimit`: none, the implant's rim,
+    /// a chosen cone, or the soft penalty). Default: none (the muscles alone hold the head).
+    pub stability: StabilityLimit,
 }
 
 impl Default for SharingSettings {
     fn default() -> Self {
-        Self { methods: vec![SharingMethod::Stress], algorithm: QpAlgorithm::default(), emg: EmgSettings::default(), stability_cone_deg: None }
+        Self { methods: vec![SharingMethod::Stress], algorithm: QpAlgorithm::default(), emg: EmgSettings::default(), stability: StabilityLimit::None }
     }
 }

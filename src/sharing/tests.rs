@@ -46,6 +46,8 @@ impl Owned {
             pcsa_mm2: &self.pcsa,
             max_force_n: &self.fmax,
             stability: None,
+            shear_penalty: None,
+            min_activation: &[],
         }
     }
     fn n(&self) -> usize {
@@ -235,7 +237,7 @@ fn bound_free_optimum_is_the_answer_when_it_respects_the_bounds() {
             q[k] -= arms[i][k] * c * shape[i];
         }
     }
-    let p = SharingProblem { moment_arms_mm: &arms, external_moment_nmm: q, pcsa_mm2: &pcsa, max_force_n: &fmax, stability: None };
+    let p = SharingProblem { moment_arms_mm: &arms, external_moment_nmm: q, pcsa_mm2: &pcsa, max_force_n: &fmax, stability: None, shear_penalty: None, min_activation: &[] };
     let ns = share_stress(&p, QpAlgorithm::NullSpace).unwrap();
     assert_eq!(ns.qp_iterations, 0);
     assert_eq!(ns.qp_status, None);
@@ -287,7 +289,7 @@ fn barely_infeasible_load_is_refused_and_barely_feasible_accepted() {
     let fmax = vec![300.0; 5];
     for (factor, feasible) in [(1.0 - 1e-4, true), (1.0 + 1e-4, false)] {
         let q = [0.0, 0.0, -20.0 * 300.0 * factor];
-        let p = SharingProblem { moment_arms_mm: &arms, external_moment_nmm: q, pcsa_mm2: &pcsa, max_force_n: &fmax, stability: None };
+        let p = SharingProblem { moment_arms_mm: &arms, external_moment_nmm: q, pcsa_mm2: &pcsa, max_force_n: &fmax, stability: None, shear_penalty: None, min_activation: &[] };
         for alg in [QpAlgorithm::NullSpace, QpAlgorithm::Direct] {
             let r = share_stress(&p, alg);
             assert_eq!(r.is_ok(), feasible, "factor {factor}, {alg:?}: {r:?}");
@@ -406,6 +408,9 @@ fn bad_input_is_rejected_with_a_message() {
         target_activation: &targets,
         untracked: UntrackedTreatment::default(),
         stability: None,
+        shear_penalty: None,
+        min_activation: &[],
+        target_bounds_factor: None,
     };
     assert!(matches!(share_emg(&e, QpAlgorithm::NullSpace), Err(SharingError::BadInput { .. })));
     let targets = vec![None; 4];
@@ -426,6 +431,9 @@ fn emg_problem<'a>(o: &'a Owned, targets: &'a [Option<f64>], untracked: Untracke
         target_activation: targets,
         untracked,
         stability: None,
+        shear_penalty: None,
+        min_activation: &[],
+        target_bounds_factor: None,
     }
 }
 
@@ -745,8 +753,7 @@ impl ConeOwned {
     fn cone(&self) -> StabilityCone<'_> {
         StabilityCone {
             axis: self.axis,
-            half_angle_deg: self.beta_deg,
-            facets: DEFAULT_CONE_FACETS,
+            shape: ConeShape::Circular { half_angle_deg: self.beta_deg, facets: DEFAULT_CONE_FACETS },
             lines_of_action: &self.lines,
             other_force_n: self.other,
         }
@@ -951,9 +958,9 @@ fn bad_cone_input_is_rejected() {
     let mut rng = Rng(46);
     let c = random_cone_problem(&mut rng, 4, 0.5, 25.0);
     let bad_cases: Vec<StabilityCone> = vec![
-        StabilityCone { half_angle_deg: 0.0, ..c.cone() },
-        StabilityCone { half_angle_deg: 90.0, ..c.cone() },
-        StabilityCone { facets: 2, ..c.cone() },
+        StabilityCone { shape: ConeShape::Circular { half_angle_deg: 0.0, facets: DEFAULT_CONE_FACETS }, ..c.cone() },
+        StabilityCone { shape: ConeShape::Circular { half_angle_deg: 90.0, facets: DEFAULT_CONE_FACETS }, ..c.cone() },
+        StabilityCone { shape: ConeShape::Circular { half_angle_deg: 25.0, facets: 2 }, ..c.cone() },
         StabilityCone { axis: [0.0, 0.0, 2.0], ..c.cone() },
         StabilityCone { lines_of_action: &c.lines[..3], ..c.cone() },
     ];
@@ -1033,4 +1040,414 @@ fn sensitivities_with_the_cone_match_central_differences() {
         tested[0], worst[0], skipped[0], tested[1], worst[1], skipped[1]
     );
     assert!(tested[0] >= 30 && tested[1] >= 30, "{tested:?} of {with_facet:?}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// lower bounds: minimum activations and EMG bounds
+
+/// Minimum activations of 0–8 % on the random problems (their feasible forces sit at ≥ 0·f_max, so a
+/// few become infeasible; those are skipped).
+fn random_min_activation(rng: &mut Rng, n: usize) -> Vec<f64> {
+    (0..n).map(|_| rng.uniform(0.0, 0.08)).collect()
+}
+
+#[test]
+fn stress_with_minimum_activations_satisfies_its_kkt_conditions() {
+    // From the outputs alone, with lᵢ = a_min,i f_max,i: on the free set fᵢ/PCSAᵢ² = rᵢᵀλ for one λ,
+    // at the lower bound fᵢ = lᵢ and Eᵢlᵢ ≥ rᵢᵀλ (the unit wants less), at the upper Eᵢuᵢ ≤ rᵢᵀλ.
+    let mut rng = Rng(71);
+    let (mut checked, mut with_positive_lower) = (0, 0);
+    for k in 0..200 {
+        let o = random_problem(&mut rng, 10, [0.4, 0.8][k % 2]);
+        let a_min = random_min_activation(&mut rng, 10);
+        let p = SharingProblem { min_activation: &a_min, ..o.view() };
+        for alg in [QpAlgorithm::NullSpace, QpAlgorithm::Direct] {
+            let s = match share_stress(&p, alg) {
+                Ok(s) => s,
+                Err(SharingError::Infeasible { .. }) => continue,
+                Err(e) => panic!("problem {k}: {e}"),
+            };
+            let lower: Vec<f64> = (0..10).map(|i| a_min[i] * o.fmax[i]).collect();
+            for i in 0..10 {
+                assert!(s.forces_n[i] >= lower[i] * (1.0 - 1e-12) && s.forces_n[i] <= o.fmax[i], "problem {k}: unit {i}");
+                if s.active_lower[i] {
+                    assert!((s.forces_n[i] - lower[i]).abs() <= 1e-12 * o.fmax[i], "problem {k}: unit {i} off its lower bound");
+                }
+            }
+            let (r, scale) = residual(&o.arms, &s.forces_n, o.q);
+            assert!(norm3(r) <= 1e-7 * scale);
+            let free: Vec<usize> = (0..10).filter(|&i| !s.active_lower[i] && !s.active_upper[i]).collect();
+            if free.len() < 3 {
+                continue;
+            }
+            let e = |i: usize| 1.0 / (o.pcsa[i] * o.pcsa[i]);
+            let mut g = [[0.0; 3]; 3];
+            let mut rhs = [0.0; 3];
+            for &i in &free {
+                for a in 0..3 {
+                    rhs[a] += o.arms[i][a] * e(i) * s.forces_n[i];
+                    for b in 0..3 {
+                        g[a][b] += o.arms[i][a] * o.arms[i][b];
+                    }
+                }
+            }
+            let lambda = solve3(g, rhs);
+            let stat_scale = (0..10).map(|i| e(i) * s.forces_n[i]).fold(0.0, f64::max);
+            // same tolerance as the bound-free KKT test: polished solves are exact to rounding
+            for &i in &free {
+                let mismatch = (e(i) * s.forces_n[i] - dot(o.arms[i], lambda)).abs();
+                assert!(mismatch <= 1e-8 * stat_scale, "problem {k}: stationarity off by {mismatch:e}");
+            }
+            for i in 0..10 {
+                let rl = dot(o.arms[i], lambda);
+                if s.active_lower[i] {
+                    assert!(rl <= e(i) * lower[i] + 1e-8 * stat_scale, "problem {k}: unit {i} at its minimum wants more");
+                    with_positive_lower += (lower[i] > 0.0) as usize;
+                }
+                if s.active_upper[i] {
+                    assert!(rl >= e(i) * o.fmax[i] - 1e-8 * stat_scale, "problem {k}: unit {i} at f_max wants less");
+                }
+            }
+            checked += 1;
+        }
+    }
+    println!("stress with minimum activations: {checked} solutions checked, {with_positive_lower} units at a positive minimum");
+    assert!(checked >= 150 && with_positive_lower >= 100, "{checked} checked, {with_positive_lower} at a positive minimum");
+}
+
+#[test]
+fn stress_sensitivity_with_minimum_activations_matches_central_differences() {
+    // The lower bound a_min f_max moves with f_max: a unit held at it has df = a_min df_max.
+    let mut rng = Rng(72);
+    let (mut worst, mut tested, mut with_lower) = (0.0f64, 0, 0);
+    for k in 0..150 {
+        let o = random_problem(&mut rng, 10, [0.3, 0.6][k % 2]);
+        let a_min = random_min_activation(&mut rng, 10);
+        let Ok(base) = share_stress(&SharingProblem { min_activation: &a_min, ..o.view() }, QpAlgorithm::NullSpace) else {
+            continue;
+        };
+        let d_arms: Vec<[f64; 3]> =
+            (0..10).map(|_| [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)]).collect();
+        let qn = norm3(o.q);
+        let d_q = [0, 1, 2].map(|_| 0.02 * qn * rng.uniform(-1.0, 1.0));
+        let d_fmax: Vec<f64> = o.fmax.iter().map(|f| 0.05 * f * rng.uniform(-1.0, 1.0)).collect();
+        let p = SharingProblem { min_activation: &a_min, ..o.view() };
+        let df = stress_sensitivity(&p, &base, &d_arms, d_q, &d_fmax, &[], [0.0; 3]).unwrap();
+        let perturbed = |e: f64| {
+            let mut p = o.clone();
+            for i in 0..10 {
+                for c in 0..3 {
+                    p.arms[i][c] += e * d_arms[i][c];
+                }
+                p.fmax[i] += e * d_fmax[i];
+            }
+            for c in 0..3 {
+                p.q[c] += e * d_q[c];
+            }
+            share_stress(&SharingProblem { min_activation: &a_min, ..p.view() }, QpAlgorithm::NullSpace).unwrap()
+        };
+        // FD_STEP and the 1e-5 tolerance as in the sensitivity tests above (their error analysis holds:
+        // the bounds are linear in f_max)
+        if let Some(fd) = central_difference(perturbed, &base, FD_STEP) {
+            let err = rel_diff(&df, &fd);
+            assert!(err < 1e-5, "problem {k}: sensitivity off by {err:e}\n df {df:?}\n fd {fd:?}");
+            worst = worst.max(err);
+            tested += 1;
+            with_lower += (0..10).any(|i| base.active_lower[i] && a_min[i] > 0.0) as usize;
+        }
+    }
+    println!("stress sensitivity with minimum activations: {tested} problems ({with_lower} with a unit at a positive minimum), max relative error {worst:.2e}");
+    assert!(tested >= 100 && with_lower >= 80, "{tested} tested, {with_lower} with a positive minimum active");
+}
+
+#[test]
+fn emg_bounds_and_minimum_activations_hold_and_their_sensitivity_matches_central_differences() {
+    // λ_l ā ≤ a ≤ λ_u ā on tracked units and a ≥ a_min on all; the bounds are constant in the data, the
+    // forces F a move with F.
+    let mut rng = Rng(73);
+    let factor = [0.5, 2.0];
+    let (mut worst, mut tested, mut with_lower) = (0.0f64, 0, 0);
+    for k in 0..150 {
+        let o = random_problem(&mut rng, 10, [0.2, 0.4][k % 2]);
+        let targets: Vec<Option<f64>> =
+            (0..10).map(|i| if (i + k) % 3 != 0 { Some(rng.uniform(0.1, 0.45)) } else { None }).collect();
+        let a_min: Vec<f64> = (0..10).map(|i| if targets[i].is_none() { rng.uniform(0.0, 0.08) } else { 0.02 }).collect();
+        let problem = |o: &Owned| -> Result<SharingSolution, SharingError> {
+            let e = EmgProblem { min_activation: &a_min, target_bounds_factor: Some(factor), ..emg_problem(o, &targets, UntrackedTreatment::default()) };
+            share_emg(&e, QpAlgorithm::NullSpace)
+        };
+        let Ok(base) = problem(&o) else { continue };
+        for i in 0..10 {
+            let a = base.activations[i];
+            let (lo, hi) = match targets[i] {
+                Some(t) => ((factor[0] * t).max(a_min[i]), (factor[1] * t).min(1.0)),
+                None => (a_min[i], 1.0),
+            };
+            assert!(a >= lo * (1.0 - 1e-12) && a <= hi * (1.0 + 1e-12), "problem {k}: unit {i}: a = {a} outside [{lo}, {hi}]");
+        }
+        let d_arms: Vec<[f64; 3]> =
+            (0..10).map(|_| [rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)]).collect();
+        let qn = norm3(o.q);
+        let d_q = [0, 1, 2].map(|_| 0.02 * qn * rng.uniform(-1.0, 1.0));
+        let d_full: Vec<f64> = o.fmax.iter().map(|f| 0.05 * f * rng.uniform(-1.0, 1.0)).collect();
+        let e = EmgProblem { min_activation: &a_min, target_bounds_factor: Some(factor), ..emg_problem(&o, &targets, UntrackedTreatment::default()) };
+        let df = emg_sensitivity(&e, &base, &d_arms, d_q, &d_full, &[], [0.0; 3]).unwrap();
+        let perturbed = |eps: f64| {
+            let mut p = o.clone();
+            for i in 0..10 {
+                for c in 0..3 {
+                    p.arms[i][c] += eps * d_arms[i][c];
+                }
+                p.fmax[i] += eps * d_full[i];
+            }
+            for c in 0..3 {
+                p.q[c] += eps * d_q[c];
+            }
+            problem(&p).unwrap()
+        };
+        // A step of FD_STEP/10: at FD_STEP one problem of the set (k = 68, sensitivities of ~2000 N per unit
+        // of data) shows a truncation error of 1.5e-5, which drops to 1.5e-7 at FD_STEP/10 (quadratic, as
+        // truncation does); the rounding error there is ~1e-15/2e-6 ≈ 5e-10. Tolerance 1e-5 as above.
+        if let Some(fd) = central_difference(&perturbed, &base, FD_STEP / 10.0) {
+            let err = rel_diff(&df, &fd);
+            assert!(err < 1e-5, "problem {k}: sensitivity off by {err:e}\n df {df:?}\n fd {fd:?}");
+            worst = worst.max(err);
+            tested += 1;
+            with_lower += (0..10).any(|i| base.active_lower[i] && base.activations[i] > 0.0) as usize;
+        }
+    }
+    println!("EMG sensitivity with bounds: {tested} problems ({with_lower} with a positive lower bound active), max relative error {worst:.2e}");
+    assert!(tested >= 80 && with_lower >= 50, "{tested} tested, {with_lower} with a positive lower bound active");
+}
+
+#[test]
+fn contradicting_activation_bounds_are_an_error_naming_the_unit() {
+    let o = random_problem(&mut Rng(74), 4, 0.3);
+    let targets = vec![Some(0.05), None, None, None];
+    // a_min = 0.2 above λ_u ā = 2 · 0.05
+    let a_min = vec![0.2, 0.0, 0.0, 0.0];
+    let e = EmgProblem { min_activation: &a_min, target_bounds_factor: Some([0.5, 2.0]), ..emg_problem(&o, &targets, UntrackedTreatment::default()) };
+    match share_emg(&e, QpAlgorithm::NullSpace) {
+        Err(SharingError::BadInput { message }) => assert!(message.contains("unit 0"), "{message}"),
+        other => panic!("expected a bad-input error, got {other:?}"),
+    }
+    let bad = vec![1.0, 0.0, 0.0, 0.0];
+    let p = SharingProblem { min_activation: &bad, ..o.view() };
+    assert!(matches!(share_stress(&p, QpAlgorithm::NullSpace), Err(SharingError::BadInput { .. })));
+}
+
+// ---------------------------------------------------------------------------------------------
+// the implant's rim limit
+
+#[test]
+fn rim_limit_admits_a_force_just_inside_the_rim_and_refuses_one_just_outside() {
+    // Glenoid axes (n = z): the limit is the cone over the rim seen from the centre of curvature.
+    for (si, ap) in [(30.0, 30.0), (36.0, 26.0)] {
+        let rim = ImplantRim { glenoid_radius_mm: 30.0, rim_si_mm: si, rim_ap_mm: ap };
+        let edges = rim.cone_edges(0.0, DEFAULT_CONE_FACETS);
+        let lines = [[0.0, 0.0, -1.0]];
+        // a force F = f·d₀ + F_other, all in F_other: f = 0
+        let force_at = |azimuth: f64, polar: f64| -> [f64; 3] {
+            let (st, ct) = polar.sin_cos();
+            [100.0 * st * azimuth.cos(), 100.0 * st * azimuth.sin(), -100.0 * ct]
+        };
+        let worst_facet = |f: [f64; 3]| {
+            let cone = StabilityCone { axis: [0.0, 0.0, 1.0], shape: ConeShape::Polygon { edges: &edges }, lines_of_action: &lines, other_force_n: f };
+            cone.check(1).unwrap();
+            cone.facet_normals().iter().map(|w| dot(*w, f) / 100.0).fold(f64::NEG_INFINITY, f64::max)
+        };
+        // at the vertex azimuths the polygon touches the rim cone: 0.01° inside passes, 0.01° outside fails
+        for k in 0..DEFAULT_CONE_FACETS {
+            let phi = 2.0 * std::f64::consts::PI * k as f64 / DEFAULT_CONE_FACETS as f64;
+            let theta = rim.polar_angle_rad(phi);
+            assert!(worst_facet(force_at(phi, theta - 1e-4)) <= 0.0, "rim {si}×{ap}, azimuth {phi}: inside refused");
+            assert!(worst_facet(force_at(phi, theta + 1e-4)) > 0.0, "rim {si}×{ap}, azimuth {phi}: outside admitted");
+        }
+        // the rim angles along the axes: asin(a/R) anterior, asin(b/R) superior
+        let (_, ant) = rim.angle_and_rim_deg(force_at(0.0, 0.1));
+        let (_, sup) = rim.angle_and_rim_deg(force_at(std::f64::consts::FRAC_PI_2, 0.1));
+        assert!((ant - (ap / 2.0 / 30.0f64).asin().to_degrees()).abs() < 1e-9, "{ant}");
+        assert!((sup - (si / 2.0 / 30.0f64).asin().to_degrees()).abs() < 1e-9, "{sup}");
+        // a margin moves the limit inward by that angle
+        let inner = rim.cone_edges(3.0, DEFAULT_CONE_FACETS);
+        let v = inner[0];
+        let polar = (v[0] * v[0] + v[1] * v[1]).sqrt().atan2(-v[2]).to_degrees();
+        assert!((polar - (rim.polar_angle_rad(0.0).to_degrees() - 3.0)).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn stress_with_the_rim_limit_keeps_the_joint_force_inside_the_rim() {
+    // The cone problems of the tests above with the default rim as the limit, axis turned onto n.
+    let mut rng = Rng(75);
+    // an elliptical rim of 20 × 24 mm: 19.5° superior–inferior, 23.6° antero–posterior
+    let rim = ImplantRim { glenoid_radius_mm: 30.0, rim_si_mm: 20.0, rim_ap_mm: 24.0 };
+    let (mut active, mut solved) = (0, 0);
+    for k in 0..100 {
+        let c = random_cone_problem(&mut rng, 10, [0.3, 0.6][k % 2], 25.0);
+        // rim edges in a frame whose z is the problem's axis
+        let n = c.axis;
+        let e = if n[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+        let t1 = {
+            let x = [n[1] * e[2] - n[2] * e[1], n[2] * e[0] - n[0] * e[2], n[0] * e[1] - n[1] * e[0]];
+            let l = norm3(x);
+            x.map(|v| v / l)
+        };
+        let t2 = [n[1] * t1[2] - n[2] * t1[1], n[2] * t1[0] - n[0] * t1[2], n[0] * t1[1] - n[1] * t1[0]];
+        let edges: Vec<[f64; 3]> = rim
+            .cone_edges(0.0, DEFAULT_CONE_FACETS)
+            .iter()
+            .map(|v| [0, 1, 2].map(|l| v[0] * t1[l] + v[1] * t2[l] + v[2] * n[l]))
+            .collect();
+        let cone = StabilityCone { shape: ConeShape::Polygon { edges: &edges }, ..c.cone() };
+        let p = SharingProblem { stability: Some(cone), ..c.o.view() };
+        let Ok(s) = share_stress(&p, QpAlgorithm::NullSpace) else { continue };
+        solved += 1;
+        // the admitted joint force lies within the rim in its direction (the polygon is inscribed)
+        let f = cone.joint_force_n(&s.forces_n);
+        let (angle, allowed) = rim.angle_and_rim_deg([dot(f, t1), dot(f, t2), dot(f, n)]);
+        assert!(angle <= allowed + 1e-7, "problem {k}: joint force {angle}° off the axis, rim {allowed}°");
+        active += s.stability_active() as usize;
+    }
+    println!("rim limit on random problems: {solved} solved, {active} with the limit active");
+    assert!(solved >= 50 && active >= 10, "{solved} solved, {active} active");
+}
+
+// ---------------------------------------------------------------------------------------------
+// the soft criterion: a penalty on the joint force's shear
+
+impl ConeOwned {
+    fn penalty(&self, shear_area_mm2: f64) -> ShearPenalty<'_> {
+        ShearPenalty { axis: self.axis, shear_area_mm2, lines_of_action: &self.lines, other_force_n: self.other }
+    }
+}
+
+#[test]
+fn shear_penalty_needs_the_direct_algorithm_and_lowers_the_shear_as_it_grows() {
+    let mut rng = Rng(81);
+    let mut lowered = 0;
+    for k in 0..60 {
+        let c = random_cone_problem(&mut rng, 10, 0.4, 25.0);
+        let p = |area: f64| SharingProblem { shear_penalty: Some(c.penalty(area)), ..c.o.view() };
+        match share_stress(&p(1000.0), QpAlgorithm::NullSpace) {
+            Err(SharingError::BadInput { message }) => assert!(message.contains("direct"), "{message}"),
+            other => panic!("problem {k}: the null-space algorithm must refuse the penalty, got {other:?}"),
+        }
+        let free = share_stress(&c.o.view(), QpAlgorithm::Direct).unwrap();
+        // A_s = 1e9 mm²: the penalty is 1e-12 of a unit PCSA's cost: the free answer to 1e-6
+        let far = share_stress(&p(1e9), QpAlgorithm::Direct).unwrap();
+        assert!(rel_diff(&far.forces_n, &free.forces_n) < 1e-6, "problem {k}");
+        let pen = c.penalty(1.0);
+        let mut last = pen.shear_n(&free.forces_n);
+        for area in [3000.0, 1000.0, 300.0, 100.0] {
+            let s = share_stress(&p(area), QpAlgorithm::Direct).unwrap();
+            assert_valid(&c.o.arms, c.o.q, &c.o.fmax, &s);
+            let shear = pen.shear_n(&s.forces_n);
+            // a larger price never buys more shear (to rounding of the exact polish)
+            assert!(shear <= last * (1.0 + 1e-9) + 1e-9, "problem {k}: A_s {area}: shear {shear} after {last}");
+            lowered += (shear < 0.99 * last) as usize;
+            last = shear;
+        }
+    }
+    assert!(lowered >= 60, "the penalty lowered the shear by more than 1 % only {lowered} times");
+}
+
+#[test]
+fn stress_with_the_shear_penalty_satisfies_its_kkt_conditions() {
+    // Stationarity from the outputs: Eᵢfᵢ + w Σₖ pₖᵢ (pₖᵀf − πₖ) = rᵢᵀλ on the free set (w = 1/A_s²).
+    let mut rng = Rng(82);
+    let mut checked = 0;
+    for _ in 0..100 {
+        let c = random_cone_problem(&mut rng, 10, 0.5, 25.0);
+        let area = 500.0;
+        let pen = c.penalty(area);
+        let s = share_stress(&SharingProblem { shear_penalty: Some(pen), ..c.o.view() }, QpAlgorithm::Direct).unwrap();
+        assert!(s.polished, "the polish with the penalty's auxiliary variables should converge");
+        let free: Vec<usize> = (0..10).filter(|&i| !s.active_lower[i] && !s.active_upper[i]).collect();
+        if free.len() < 4 {
+            continue;
+        }
+        let (rows, rhs) = pen.rows(|_| 1.0);
+        let w = 1.0 / (area * area);
+        let shear: Vec<f64> = rows.iter().zip(&rhs).map(|(p, r)| p.iter().zip(&s.forces_n).map(|(a, b)| a * b).sum::<f64>() - r).collect();
+        let grad = |i: usize| s.forces_n[i] / (c.o.pcsa[i] * c.o.pcsa[i]) + w * (0..2).map(|k| rows[k][i] * shear[k]).sum::<f64>();
+        let mut g = [[0.0; 3]; 3];
+        let mut b = [0.0; 3];
+        for &i in &free {
+            for a in 0..3 {
+                b[a] += c.o.arms[i][a] * grad(i);
+                for bb in 0..3 {
+                    g[a][bb] += c.o.arms[i][a] * c.o.arms[i][bb];
+                }
+            }
+        }
+        let lambda = solve3(g, b);
+        let scale = free.iter().map(|&i| grad(i).abs()).fold(0.0, f64::max);
+        // same relative tolerance as the KKT tests above
+        for &i in &free {
+            let mismatch = (grad(i) - dot(c.o.arms[i], lambda)).abs();
+            assert!(mismatch <= 1e-8 * scale, "stationarity off by {mismatch:e} (scale {scale:e})");
+        }
+        checked += 1;
+    }
+    assert!(checked >= 50, "only {checked} problems with enough free units");
+}
+
+#[test]
+fn sensitivities_with_the_shear_penalty_match_central_differences() {
+    // The penalty rows move with the lines of action, F_other and (EMG) F: all in the tangent.
+    let mut rng = Rng(83);
+    let (mut worst, mut tested) = (0.0f64, 0);
+    for k in 0..120 {
+        let c = random_cone_problem(&mut rng, 10, [0.3, 0.5][k % 2], 25.0);
+        let emg = k % 3 == 2;
+        let targets: Vec<Option<f64>> = (0..10).map(|i| if i % 2 == 0 { Some(rng.uniform(0.05, 0.4)) } else { None }).collect();
+        let d_arms: Vec<[f64; 3]> = (0..10).map(|_| [0, 1, 2].map(|_| rng.uniform(-1.0, 1.0))).collect();
+        let qn = norm3(c.o.q);
+        let d_q = [0, 1, 2].map(|_| 0.02 * qn * rng.uniform(-1.0, 1.0));
+        let d_fmax: Vec<f64> = c.o.fmax.iter().map(|f| 0.05 * f * rng.uniform(-1.0, 1.0)).collect();
+        let d_lines: Vec<[f64; 3]> = (0..10).map(|_| [0, 1, 2].map(|_| 0.02 * rng.uniform(-1.0, 1.0))).collect();
+        let on = norm3(c.other);
+        let d_other = [0, 1, 2].map(|_| 0.02 * on * rng.uniform(-1.0, 1.0));
+        let solve = |cc: &ConeOwned| -> SharingSolution {
+            if emg {
+                let e = EmgProblem { shear_penalty: Some(cc.penalty(300.0)), ..emg_problem(&cc.o, &targets, UntrackedTreatment::default()) };
+                share_emg(&e, QpAlgorithm::Direct).unwrap()
+            } else {
+                share_stress(&SharingProblem { shear_penalty: Some(cc.penalty(300.0)), ..cc.o.view() }, QpAlgorithm::Direct).unwrap()
+            }
+        };
+        let base = solve(&c);
+        let df = if emg {
+            let e = EmgProblem { shear_penalty: Some(c.penalty(300.0)), ..emg_problem(&c.o, &targets, UntrackedTreatment::default()) };
+            emg_sensitivity(&e, &base, &d_arms, d_q, &d_fmax, &d_lines, d_other).unwrap()
+        } else {
+            let p = SharingProblem { shear_penalty: Some(c.penalty(300.0)), ..c.o.view() };
+            stress_sensitivity(&p, &base, &d_arms, d_q, &d_fmax, &d_lines, d_other).unwrap()
+        };
+        let perturbed = |e: f64| {
+            let mut p = c.clone();
+            for i in 0..10 {
+                for l in 0..3 {
+                    p.o.arms[i][l] += e * d_arms[i][l];
+                    p.lines[i][l] += e * d_lines[i][l];
+                }
+                p.o.fmax[i] += e * d_fmax[i];
+            }
+            for l in 0..3 {
+                p.o.q[l] += e * d_q[l];
+                p.other[l] += e * d_other[l];
+            }
+            solve(&p)
+        };
+        // FD_STEP/10 and the 1e-5 tolerance of the bound tests above (truncation falls as the step squared)
+        if let Some(fd) = central_difference(perturbed, &base, FD_STEP / 10.0) {
+            let err = rel_diff(&df, &fd);
+            assert!(err < 1e-5, "problem {k} (emg {emg}): sensitivity off by {err:e}\n df {df:?}\n fd {fd:?}");
+            worst = worst.max(err);
+            tested += 1;
+        }
+    }
+    println!("sensitivity with the shear penalty: {tested} problems, max relative error {worst:.2e}");
+    assert!(tested >= 90, "{tested} tested");
 }

@@ -28,11 +28,11 @@ use crate::contact::{solve_contact, ContactError, ContactSettings, ContactState,
 use crate::geometry::frames::GlenoidFrame;
 use crate::geometry::ArmPose;
 use crate::muscle::{arm_load, evaluate_all, MuscleState, MuscleUnit};
-use crate::sharing::{SharingError, SharingSolution};
+use crate::sharing::{ConeShape, SharingError, SharingSolution, StabilityLimit, DEFAULT_CONE_FACETS, SOFT_ACTIVE_REL_CHANGE};
 use crate::solve::newton::{self, Evaluation, NewtonControl, NewtonError, NewtonProblem, NewtonRecord, NewtonSettings};
 use crate::solve::sharing_data::{share, SharingData};
 
-pub use crate::solve::sharing_data::PoseSharing;
+pub use crate::solve::sharing_data::{CoContraction, PoseSharing};
 
 /// The record of a pose's solve: the driver's record, with the pose's active-set counters.
 pub type PoseRecord = NewtonRecord;
@@ -48,10 +48,12 @@ pub struct PoseInput<'a> {
     pub arm_mass_kg: f64,
     pub hand_load_n: f64,
     pub sharing: &'a PoseSharing,
-    /// Half-angle (degrees) of the glenohumeral stability cone imposed on the sharing, None for no cone:
-    /// the force the humerus pushes onto the glenoid, F = Σ fᵢdᵢ (active) + Σ W + Σ passiveᵢdᵢ, must point
-    /// into the glenoid within this angle of its normal (`sharing::StabilityCone`, 16 facets).
-    pub stability_cone_deg: Option<f64>,
+    /// The glenohumeral stability choice imposed on the sharing (`sharing::StabilityLimit`): none, a cone
+    /// of a chosen half-angle, the implant's rim, or the soft penalty on shear. The force the humerus
+    /// pushes onto the glenoid is F = Σ fᵢdᵢ (active) + Σ W + Σ passiveᵢdᵢ.
+    pub stability: StabilityLimit,
+    /// Co-contraction assumptions (model parameters): minimum activations and EMG bound factors.
+    pub co_contraction: &'a CoContraction,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -70,6 +72,9 @@ pub struct PoseEvaluation {
     pub head_centre_mm: Vector3<f64>,
     pub muscles: Vec<MuscleState>,
     pub sharing: SharingSolution,
+    /// The stability limit decides the forces here: a hard row (cone or rim facet) is active, or the soft
+    /// criterion's penalty changes the forces by more than `sharing::SOFT_ACTIVE_REL_CHANGE`.
+    pub stability_active: bool,
     /// Total tension of each unit (active from the sharing + passive), N.
     pub forces_n: Vec<f64>,
     /// Contact state in the glenoid frame.
@@ -110,8 +115,34 @@ pub fn evaluate_pose(
     let muscles = evaluate_all(input.units, input.pose, c, input.head_radius_mm);
     let external_loads = arm_load::external_loads(input.pose, c, input.arm_mass_kg, input.hand_load_n);
     let data = SharingData::new(input.units, &muscles, &external_loads, c);
-    let cone = input.stability_cone_deg.map(|deg| data.stability_cone(input.frame.normal().normalize(), deg));
-    let (sharing, d_active) = share(input.sharing, &data, cone)?;
+    let axis = input.frame.normal().normalize();
+    // The implant's rim cone is built in glenoid axes and turned into the scapula frame.
+    let rim_edges: Vec<[f64; 3]> = match input.stability {
+        StabilityLimit::Implant { rim, margin_deg } => rim
+            .cone_edges(margin_deg, DEFAULT_CONE_FACETS)
+            .into_iter()
+            .map(|v| (input.frame.glenoid_to_scapula * Vector3::from(v)).into())
+            .collect(),
+        _ => Vec::new(),
+    };
+    let (cone, penalty) = match input.stability {
+        StabilityLimit::None => (None, None),
+        StabilityLimit::Cone { half_angle_deg } => {
+            (Some(data.stability_cone(axis, ConeShape::Circular { half_angle_deg, facets: DEFAULT_CONE_FACETS })), None)
+        }
+        StabilityLimit::Implant { .. } => (Some(data.stability_cone(axis, ConeShape::Polygon { edges: &rim_edges })), None),
+        StabilityLimit::Soft { shear_area_mm2 } => (None, Some(data.shear_penalty(axis, shear_area_mm2))),
+    };
+    let (sharing, d_active, free_forces) = share(input.sharing, &data, cone, penalty, input.co_contraction)?;
+    // A hard row on its limit, or the penalty moving the forces by more than SOFT_ACTIVE_REL_CHANGE.
+    let stability_active = match &free_forces {
+        Some(free) => {
+            let size = free.iter().map(|f| f * f).sum::<f64>().sqrt();
+            let change = free.iter().zip(&sharing.forces_n).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+            change > SOFT_ACTIVE_REL_CHANGE * size.max(f64::MIN_POSITIVE)
+        }
+        None => sharing.stability_active(),
+    };
     let forces_n: Vec<f64> = (0..muscles.len()).map(|i| sharing.forces_n[i] + muscles[i].passive_force_n).collect();
 
     let c_glenoid = input.frame.point_to_glenoid(c);
@@ -131,6 +162,7 @@ pub fn evaluate_pose(
         head_centre_mm: c,
         muscles,
         sharing,
+        stability_active,
         forces_n,
         contact,
         contact_force_on_head_n,

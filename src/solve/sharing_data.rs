@@ -1,7 +1,7 @@
 //! The force sharing as a part of one pose: its data built from the muscle states at the
 //! head centre c, the directions ∂(data)/∂c_k of its sensitivities, and the call that
 //! returns the active muscle forces f(c) with ∂f/∂c (`sharing` holds the QP itself; the
-//! method and its sensitivities: docs/MODEL.md §7, the cone: §8.1).
+//! method and its sensitivities: docs/MODEL.md §7, the stability limits: §8).
 //!
 //! The data at c: moment arms rᵢ(c), capacities F_max,i(c), lines of action dᵢ(c), and what
 //! is not shared, whose moment the muscles must balance and whose force the stability cone
@@ -23,8 +23,8 @@ use nalgebra::Vector3;
 
 use crate::muscle::{arm_load, MuscleState, MuscleUnit};
 use crate::sharing::{
-    emg_sensitivity, share_emg, share_stress, stress_sensitivity, EmgProblem, QpAlgorithm, SharingError, SharingProblem,
-    SharingSolution, StabilityCone, UntrackedTreatment, DEFAULT_CONE_FACETS,
+    emg_sensitivity, share_emg, share_stress, stress_sensitivity, ConeShape, EmgProblem, QpAlgorithm, SharingError,
+    SharingProblem, SharingSolution, ShearPenalty, StabilityCone, UntrackedTreatment,
 };
 
 /// The sharing method of a pose, with its data at this pose.
@@ -32,6 +32,15 @@ use crate::sharing::{
 pub enum PoseSharing {
     Stress { algorithm: QpAlgorithm },
     Emg { algorithm: QpAlgorithm, targets: Vec<Option<f64>>, untracked: UntrackedTreatment },
+}
+
+/// Co-contraction assumptions of the sharing (model parameters, not data): a minimum activation per
+/// unit (empty: none) for every method, and for the EMG method the bound factors [λ_l, λ_u] of
+/// λ_l ā ≤ a ≤ λ_u ā on tracked units (None: 0 ≤ a ≤ 1 only).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CoContraction {
+    pub min_activation: Vec<f64>,
+    pub emg_bounds_factor: Option<[f64; 2]>,
 }
 
 /// What the sharing needs at one head centre, in the arrays the `sharing` API takes.
@@ -52,7 +61,7 @@ pub struct DataDerivative {
     pub moment_arms_mm: Vec<[f64; 3]>,
     pub external_moment_nmm: [f64; 3],
     pub max_force_n: Vec<f64>,
-    /// Empty without a stability cone (the QP then has no line-of-action data).
+    /// Empty without a stability limit (the QP then has no line-of-action data).
     pub lines_of_action: Vec<[f64; 3]>,
     pub other_force_n: [f64; 3],
 }
@@ -75,15 +84,14 @@ impl<'m> SharingData<'m> {
         }
     }
 
-    /// The stability cone of half-angle `half_angle_deg` about the unit glenoid normal `axis`.
-    pub fn stability_cone(&self, axis: Vector3<f64>, half_angle_deg: f64) -> StabilityCone<'_> {
-        StabilityCone {
-            axis: axis.into(),
-            half_angle_deg,
-            facets: DEFAULT_CONE_FACETS,
-            lines_of_action: &self.lines_of_action,
-            other_force_n: self.other_force_n.into(),
-        }
+    /// A hard stability limit of the given shape about the unit glenoid normal `axis`.
+    pub fn stability_cone<'s>(&'s self, axis: Vector3<f64>, shape: ConeShape<'s>) -> StabilityCone<'s> {
+        StabilityCone { axis: axis.into(), shape, lines_of_action: &self.lines_of_action, other_force_n: self.other_force_n.into() }
+    }
+
+    /// The soft criterion's penalty on the shear of the joint force about the unit glenoid normal `axis`.
+    pub fn shear_penalty(&self, axis: Vector3<f64>, shear_area_mm2: f64) -> ShearPenalty<'_> {
+        ShearPenalty { axis: axis.into(), shear_area_mm2, lines_of_action: &self.lines_of_action, other_force_n: self.other_force_n.into() }
     }
 
     /// ∂(data)/∂c_k (module docs); the lines of action only when `with_cone`.
@@ -120,10 +128,20 @@ fn per_direction(
     Ok([sensitivity(&data.derivative(0, with_cone))?, sensitivity(&data.derivative(1, with_cone))?, sensitivity(&data.derivative(2, with_cone))?])
 }
 
-/// The active forces of `method` on `data`, with the stability cone if given, and their
-/// derivatives ∂f/∂c_k (the QP's active set held).
-pub fn share(method: &PoseSharing, data: &SharingData, cone: Option<StabilityCone>) -> Result<(SharingSolution, [Vec<f64>; 3]), SharingError> {
-    let with_cone = cone.is_some();
+/// What [`share`] returns: the solution, ∂f/∂c_k of the active forces, and with the soft criterion the
+/// forces shared at the same c without its penalty (to judge whether it is active).
+pub type Shared = (SharingSolution, [Vec<f64>; 3], Option<Vec<f64>>);
+
+/// The active forces of `method` on `data`, with the hard stability limit or the soft penalty if given
+/// and the co-contraction assumptions, and their derivatives ∂f/∂c_k (the QP's active set held).
+pub fn share(
+    method: &PoseSharing,
+    data: &SharingData,
+    cone: Option<StabilityCone>,
+    penalty: Option<ShearPenalty>,
+    co_contraction: &CoContraction,
+) -> Result<Shared, SharingError> {
+    let with_cone = cone.is_some() || penalty.is_some();
     match method {
         PoseSharing::Stress { algorithm } => {
             let p = SharingProblem {
@@ -132,12 +150,17 @@ pub fn share(method: &PoseSharing, data: &SharingData, cone: Option<StabilityCon
                 pcsa_mm2: &data.pcsa_mm2,
                 max_force_n: &data.max_force_n,
                 stability: cone,
+                shear_penalty: penalty,
+                min_activation: &co_contraction.min_activation,
             };
             let sol = share_stress(&p, *algorithm)?;
             let d = per_direction(data, with_cone, |dk| {
                 stress_sensitivity(&p, &sol, &dk.moment_arms_mm, dk.external_moment_nmm, &dk.max_force_n, &dk.lines_of_action, dk.other_force_n)
             })?;
-            Ok((sol, d))
+            let free = penalty
+                .map(|_| share_stress(&SharingProblem { shear_penalty: None, ..p }, *algorithm).map(|s| s.forces_n))
+                .transpose()?;
+            Ok((sol, d, free))
         }
         PoseSharing::Emg { algorithm, targets, untracked } => {
             let p = EmgProblem {
@@ -148,12 +171,18 @@ pub fn share(method: &PoseSharing, data: &SharingData, cone: Option<StabilityCon
                 target_activation: targets,
                 untracked: *untracked,
                 stability: cone,
+                shear_penalty: penalty,
+                min_activation: &co_contraction.min_activation,
+                target_bounds_factor: co_contraction.emg_bounds_factor,
             };
             let sol = share_emg(&p, *algorithm)?;
             let d = per_direction(data, with_cone, |dk| {
                 emg_sensitivity(&p, &sol, &dk.moment_arms_mm, dk.external_moment_nmm, &dk.max_force_n, &dk.lines_of_action, dk.other_force_n)
             })?;
-            Ok((sol, d))
+            let free = penalty
+                .map(|_| share_emg(&EmgProblem { shear_penalty: None, ..p }, *algorithm).map(|s| s.forces_n))
+                .transpose()?;
+            Ok((sol, d, free))
         }
     }
 }

@@ -23,9 +23,9 @@ use crate::muscle::MuscleUnit;
 use crate::scenario::muscles::muscle_units;
 use crate::scenario::LoadedScenario;
 use crate::sharing::settings::{EmgOutsideRange, SharingMethod, SharingSettings};
-use crate::sharing::SharingError;
+use crate::sharing::{ImplantRim, SharingError, StabilityLimit};
 use crate::solve::newton::Retry;
-use crate::solve::pose::{seat_along_resultant, solve_pose, unsolved_record, PoseError, PoseInput, PoseSharing};
+use crate::solve::pose::{seat_along_resultant, solve_pose, unsolved_record, CoContraction, PoseError, PoseInput, PoseSharing};
 use crate::solve::{NewtonControl, NewtonRecord, NewtonSettings};
 
 use super::{contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
@@ -91,6 +91,14 @@ pub struct PoseResult {
     /// Centre of pressure on the glenoid, glenoid frame, mm.
     pub centre_of_pressure_mm: [f64; 3],
     pub touches_rim: bool,
+    /// A hard stability row (cone or rim facet) is active at the solution: the joint force sits on the
+    /// limit, so the head position is held by the constraint, not predicted by the muscles alone.
+    pub stability_active: bool,
+    /// Angle between the joint force (muscles + loads on the humerus) and the inward glenoid normal, degrees.
+    pub joint_force_angle_deg: f64,
+    /// The angle the glenoid allows the joint force in its direction, degrees: the cone's half-angle for
+    /// `cone`, the rim angle θ_rim − margin for `implant`, the rim angle θ_rim itself for `none`.
+    pub allowed_angle_deg: f64,
     pub muscles: Vec<MuscleResult>,
     pub external_loads: Vec<LoadResult>,
     /// Contact pressure of every articular node (glenoid mesh node order), MPa, for ParaView.
@@ -134,6 +142,12 @@ pub struct AbductionSetup {
     pub frame: GlenoidFrame,
     pub kinematics: Kinematics,
     pub emg: Option<EmgTable>,
+    /// Minimum activations by unit (the scenario's co-contraction assumptions) and EMG bound factors.
+    pub co_contraction: CoContraction,
+    /// The same for the EMG method, with `[sharing.emg.min_activation_by_unit]` and the bound factors.
+    pub co_contraction_emg: CoContraction,
+    pub stability: StabilityLimit,
+    pub rim: ImplantRim,
 }
 
 pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
@@ -146,7 +160,8 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
         muscle_units(&s.muscles, &s.muscle).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let frame = GlenoidFrame::new(s.implant.version_deg, s.implant.inclination_deg)
         .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
-    let sharing = s.sharing.settings();
+    let rim = ImplantRim { glenoid_radius_mm: s.implant.glenoid_radius_mm, rim_si_mm: s.implant.rim_si_mm, rim_ap_mm: s.implant.rim_ap_mm };
+    let sharing = s.sharing.settings(rim);
     let emg = match (&s.sharing.emg, sharing.methods.contains(&SharingMethod::Emg)) {
         (Some(spec), true) => {
             let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
@@ -163,7 +178,45 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
         }
         _ => None,
     };
-    Ok(AbductionSetup { units, sharing, poses, frame, kinematics, emg })
+    let sh = &s.sharing;
+    let empty = std::collections::BTreeMap::new();
+    let emg_by_unit = sh.emg.as_ref().map_or(&empty, |e| &e.min_activation_by_unit);
+    for (key, table) in [("sharing.min_activation_by_unit", &sh.min_activation_by_unit), ("sharing.emg.min_activation_by_unit", emg_by_unit)] {
+        if let Some(name) = table.keys().find(|n| !units.iter().any(|u| &u.name == *n)) {
+            let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
+            return Err(StudyError::Input {
+                file,
+                message: format!("{key}.{name}: no muscle unit is called \"{name}\" (units: {})", names.join(", ")),
+            });
+        }
+    }
+    // every method: [sharing] min_activation, overridden by unit; the EMG method: the larger of that
+    // and [sharing.emg.min_activation_by_unit]
+    let general: Vec<f64> =
+        units.iter().map(|u| sh.min_activation_by_unit.get(&u.name).copied().unwrap_or(sh.min_activation)).collect();
+    let emg_only: Vec<f64> =
+        units.iter().zip(&general).map(|(u, &g)| emg_by_unit.get(&u.name).map_or(g, |&e| e.max(g))).collect();
+    let none_if_zero = |v: Vec<f64>| if v.iter().all(|&a| a == 0.0) { Vec::new() } else { v };
+    let co_contraction = CoContraction { min_activation: none_if_zero(general), emg_bounds_factor: None };
+    let co_contraction_emg = CoContraction {
+        min_activation: none_if_zero(emg_only),
+        emg_bounds_factor: sh.emg.as_ref().and_then(|e| e.bounds_factor),
+    };
+    let stability = sharing.stability;
+    Ok(AbductionSetup { units, sharing, poses, frame, kinematics, emg, co_contraction, co_contraction_emg, stability, rim })
+}
+
+/// The joint force's angle from the inward normal and the angle the glenoid allows in its direction
+/// (degrees; see [`PoseResult::allowed_angle_deg`]); `force_glenoid_n` in glenoid axes.
+fn angle_against_limit(setup: &AbductionSetup, force_glenoid_n: Vector3<f64>) -> (f64, f64) {
+    let (angle, rim_deg) = setup.rim.angle_and_rim_deg(force_glenoid_n.into());
+    let allowed = match setup.stability {
+        StabilityLimit::None => rim_deg,
+        StabilityLimit::Cone { half_angle_deg } => half_angle_deg,
+        StabilityLimit::Implant { margin_deg, .. } => rim_deg - margin_deg,
+        StabilityLimit::Soft { .. } => rim_deg,
+    };
+    (angle, allowed)
 }
 
 /// What the caller of a sweep can do while it runs: be told of each pose solved (a progress
@@ -248,7 +301,8 @@ pub fn run_abduction_on(
                 arm_mass_kg: setup.kinematics.arm_mass_kg,
                 hand_load_n: setup.kinematics.hand_load_n,
                 sharing: &sharing,
-                stability_cone_deg: setup.sharing.stability_cone_deg,
+                stability: setup.stability,
+                co_contraction: if *method == SharingMethod::Emg { &setup.co_contraction_emg } else { &setup.co_contraction },
             };
             if warm.is_empty() {
                 start = seat_along_resultant(&input, &mut compliance, start, &contact_settings);
@@ -268,14 +322,17 @@ pub fn run_abduction_on(
                     let contact = contact_summary(&prepared.surface, &eval.contact);
                     let node_force = super::node_forces(&prepared.surface, &eval.contact);
                     let joint_force = eval.contact_force_on_head_n.norm();
+                    // What the glenoid is asked to hold: the muscle + load resultant in the glenoid
+                    // frame, its angle from the inward normal against the angle the glenoid allows.
+                    let g = setup.frame.vector_to_glenoid(eval.muscle_and_load_resultant_n());
+                    let (joint_force_angle_deg, allowed_angle_deg) = angle_against_limit(setup, g);
                     let message = (!record.converged).then(|| {
-                        // What the glenoid is asked to hold: the muscle + load resultant in the
-                        // glenoid frame, as shear over compression. Beyond the cavity's
-                        // conformity the head has no equilibrium (it would dislocate).
-                        let g = setup.frame.vector_to_glenoid(eval.muscle_and_load_resultant_n());
+                        // Shear over compression: beyond the cavity's conformity the head has no
+                        // equilibrium (it would dislocate).
                         let shear = (g.x * g.x + g.y * g.y).sqrt();
+                        let over = joint_force_angle_deg - allowed_angle_deg;
                         format!(
-                            "Newton did not converge in {} iterations ({}); muscles + loads push the head with {:.1} N of shear (AP {:.1}, SI {:.1}) against {:.1} N of compression (shear/compression {:.2}); residual history (N): {:?}",
+                            "Newton did not converge in {} iterations ({}); muscles + loads push the head with {:.1} N of shear (AP {:.1}, SI {:.1}) against {:.1} N of compression (shear/compression {:.2}); the joint force lies {:.1}° from the glenoid normal where {} allows {:.1}° in its direction ({}); residual history (N): {:?}",
                             record.iterations,
                             record.stop_reason.as_deref().unwrap_or("no reason recorded"),
                             shear,
@@ -283,6 +340,10 @@ pub fn run_abduction_on(
                             g.y,
                             -g.z,
                             shear / (-g.z).max(1e-12),
+                            joint_force_angle_deg,
+                            match setup.stability { StabilityLimit::Cone { .. } => "the cone", _ => "the rim" },
+                            allowed_angle_deg,
+                            if over > 0.0 { format!("{over:.1}° over") } else { format!("{:.1}° inside", -over) },
                             record.residual_history_n
                         )
                     });
@@ -302,6 +363,9 @@ pub fn run_abduction_on(
                         peak_pressure_mpa: contact.peak_pressure_mpa,
                         centre_of_pressure_mm: contact.centre_of_pressure_mm,
                         touches_rim: contact.touches_rim,
+                        stability_active: eval.stability_active,
+                        joint_force_angle_deg,
+                        allowed_angle_deg,
                         muscles: eval
                             .muscles
                             .iter()
@@ -382,6 +446,9 @@ fn failed_pose(
         peak_pressure_mpa: f64::NAN,
         centre_of_pressure_mm: [f64::NAN; 3],
         touches_rim: false,
+        stability_active: false,
+        joint_force_angle_deg: f64::NAN,
+        allowed_angle_deg: f64::NAN,
         muscles: Vec::new(),
         external_loads: Vec::new(),
         surface_pressure_mpa: Vec::new(),

@@ -48,6 +48,13 @@ pub struct MethodSummary {
     /// Units driven by EMG in this method (empty for "stress").
     #[serde(default)]
     pub emg_driven: Vec<String>,
+    /// Converged poses where the stability limit sets the forces (a hard row active, or the soft penalty
+    /// moving them by more than 1 %): their translation is held by the limit, not predicted.
+    #[serde(default)]
+    pub stability_active: usize,
+    /// Elevations (degrees) of those poses.
+    #[serde(default)]
+    pub stability_active_elevations_deg: Vec<f64>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -107,6 +114,8 @@ pub fn method_summaries(result: &AbductionResult) -> Vec<MethodSummary> {
                 peak_pressure_elevation_deg: peak_pressure_at,
                 at_90_deg: at_90,
                 emg_driven,
+                stability_active: ok.iter().filter(|p| p.stability_active).count(),
+                stability_active_elevations_deg: ok.iter().filter(|p| p.stability_active).map(|p| p.elevation_deg).collect(),
             }
         })
         .collect()
