@@ -147,7 +147,7 @@ fn emg_pose_tangent_matches_finite_differences_with_active_lower_bounds() {
     // twice the deltoid EMG cannot lift the arm),
     // both held in the tangent.
     let text = format!(
-        "{COARSE}[sharing]\nmethods = [\"emg\"]\n[sharing.min_activation_by_unit]\nsupraspinatus = 0.05\n[sharing.emg]\nfile = \"../data/emg_abduction_deltoid_infraspinatus_seth2019.csv\"\noutside_range = \"hold\"\nbounds_factor = [0.5, 10.0]\n[sharing.emg.min_activation_by_unit]\nsubscapularis_superior = 0.05\nsubscapularis_middle = 0.05\n"
+        "{COARSE}[sharing]\nmethods = [\"emg\"]\n[sharing.min_activation_by_unit]\nsupraspinatus_anterior = 0.05\n[sharing.emg]\nfile = \"../data/emg_abduction_deltoid_infraspinatus_seth2019.csv\"\noutside_range = \"hold\"\nbounds_factor = [0.5, 10.0]\n[sharing.emg.min_activation_by_unit]\nsubscapularis_superior = 0.05\nsubscapularis_middle = 0.05\n"
     );
     let found = check_pose_tangent(&text, true);
     assert!(found.with_positive_lower_bound > 0, "some unit should sit at a positive lower bound: {found:?}");
@@ -368,11 +368,11 @@ fn minimum_activations_name_unknown_units_and_the_emg_table_applies_to_the_emg_m
         let e = setup(&scenario(&text)).err().expect("an unknown unit name is an error").to_string();
         assert!(e.contains("min_activation_by_unit.supraspinatis") && e.contains("no muscle unit"), "{e}");
     }
-    let text = "[sharing]\nmethods = [\"stress\", \"emg\"]\nmin_activation = 0.01\n[sharing.min_activation_by_unit]\nsupraspinatus = 0.05\n[sharing.emg]\nfile = \"../data/emg_abduction_deltoid_infraspinatus_seth2019.csv\"\noutside_range = \"hold\"\n[sharing.emg.min_activation_by_unit]\nsupraspinatus = 0.2\nsubscapularis_middle = 0.005\n";
+    let text = "[sharing]\nmethods = [\"stress\", \"emg\"]\nmin_activation = 0.01\n[sharing.min_activation_by_unit]\nsupraspinatus_anterior = 0.05\n[sharing.emg]\nfile = \"../data/emg_abduction_deltoid_infraspinatus_seth2019.csv\"\noutside_range = \"hold\"\n[sharing.emg.min_activation_by_unit]\nsupraspinatus_anterior = 0.2\nsubscapularis_middle = 0.005\n";
     let s = setup(&scenario(text)).unwrap();
     let at = |c: &glenosim::solve::pose::CoContraction, name: &str| c.min_activation[s.units.iter().position(|u| u.name == name).unwrap()];
-    assert_eq!(at(&s.co_contraction, "supraspinatus"), 0.05);
-    assert_eq!(at(&s.co_contraction_emg, "supraspinatus"), 0.2);
+    assert_eq!(at(&s.co_contraction, "supraspinatus_anterior"), 0.05);
+    assert_eq!(at(&s.co_contraction_emg, "supraspinatus_anterior"), 0.2);
     // the larger of the general value and the EMG table's
     assert_eq!(at(&s.co_contraction_emg, "subscapularis_middle"), 0.01);
     assert_eq!(at(&s.co_contraction, "deltoid_middle"), 0.01);
