@@ -15,6 +15,7 @@ pub mod file_write;
 pub mod geometry;
 pub mod input;
 pub mod mesh;
+pub mod motion;
 pub mod muscle;
 pub mod output;
 pub mod parametric;
