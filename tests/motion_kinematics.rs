@@ -144,7 +144,7 @@ fn glenosim_frames_follow_the_landmarks() {
     assert!((a - 7.52).abs() < 0.01, "{a}");
     // the GH centre is the GlenoHumeral joint's offset in the scapula (m)
     let c = kin.frames.gh_centre_in_scapula_m;
-    assert!((c - Vector3::new(-0.0083245245186914282, -0.032770446729409215, 0.0085935842954960595)).norm() < 1e-15);
+    assert!((c - Vector3::new(-0.008324524518691428, -0.032770446729409215, 0.00859358429549606)).norm() < 1e-15);
 }
 
 #[test]
@@ -155,7 +155,7 @@ fn the_model_gives_the_arm_segments_and_the_2kg_variant_adds_2kg_to_the_hand() {
     let humerus = light.body("humerus").unwrap();
     assert_eq!(humerus.mass_kg, 1.7650184258291826);
     assert_eq!(humerus.mass_center_m, Vector3::new(0.021950117736946696, -0.11878719323199137, -0.013136206000296318));
-    assert_eq!(humerus.inertia_kg_m2[(0, 1)], -0.00028909835589940511);
+    assert_eq!(humerus.inertia_kg_m2[(0, 1)], -0.0002890983558994051);
     assert_eq!(humerus.inertia_kg_m2[(1, 0)], humerus.inertia_kg_m2[(0, 1)]);
     for b in ["humerus", "ulna", "radius"] {
         assert_eq!(light.body(b), heavy.body(b), "{b}");
@@ -164,8 +164,8 @@ fn the_model_gives_the_arm_segments_and_the_2kg_variant_adds_2kg_to_the_hand() {
     assert!((h2.mass_kg - h0.mass_kg - 2.0).abs() < 1e-12);
     assert_eq!(h0.mass_center_m, h2.mass_center_m);
     assert_eq!(h2.inertia_kg_m2[(0, 0)], 0.003);
-    // the model's gravity is standard gravity, −y in ground
-    assert_eq!(light.gravity_m_per_s2, Vector3::new(0.0, -9.8066499999999994, 0.0));
+    // the model's gravity is standard gravity, −y in ground (the file writes 9.8066499999999994)
+    assert_eq!(light.gravity_m_per_s2, Vector3::new(0.0, -9.80665, 0.0));
 }
 
 /// A copy of ABD21.mot with `edit` applied to its text, in a scratch directory.
@@ -181,6 +181,7 @@ fn edited_motion(tag: &str, edit: impl Fn(&str) -> String) -> PathBuf {
 fn load_err(file: &Path) -> (MotionError, String) {
     let e = load_motion(file, Some(&model_path()), &FrameSelection::default()).unwrap_err();
     let s = e.to_string();
+    std::fs::remove_dir_all(file.parent().unwrap()).unwrap();
     (e, s)
 }
 
@@ -250,4 +251,28 @@ fn bad_models_name_the_element() {
     assert!(e.contains("MarkerSet/ts") && e.contains("ISB scapula"), "{e}");
     let e = OsimModel::parse("<OpenSimDocument><Model>", "m.osim").unwrap_err().to_string();
     assert!(e.starts_with("m.osim: not an XML model file"), "{e}");
+}
+
+#[test]
+fn an_isb_angle_csv_loads_without_a_model_and_refuses_one() {
+    let dir = std::env::temp_dir().join(format!("glenosim_motion_{}_csv", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("isb.csv");
+    let rows: String = (0..=20)
+        .map(|i| format!("{},34,{},3,0,{},0\n", i as f64 * 0.05, 17.0 + i as f64, 10.0 + 4.0 * i as f64))
+        .collect();
+    std::fs::write(&file, format!("# scapular-plane raise, made up for this test\ntime_s,st_internal_rotation_deg,st_upward_rotation_deg,st_posterior_tilt_deg,ht_plane_of_elevation_deg,ht_elevation_deg,ht_axial_rotation_deg\n{rows}")).unwrap();
+    let m = load_motion(&file, None, &FrameSelection { every: 5, ..Default::default() }).unwrap();
+    assert_eq!(m.frames.len(), 5);
+    assert!(m.coordinates.is_none());
+    let last = &m.frames[4];
+    assert!((last.time_s - 1.0).abs() < 1e-12);
+    assert!((last.humerothoracic.elevation_deg - 90.0).abs() < 1e-9, "{:?}", last.humerothoracic);
+    assert!((last.scapulothoracic.upward_rotation_deg - 37.0).abs() < 1e-9);
+    // the humerothoracic rotation is the scapulothoracic one times the glenohumeral one
+    let rebuilt = last.scapula_to_thorax * last.humerus_to_scapula;
+    assert!((rebuilt.matrix() - last.humerus_to_thorax.matrix()).norm() < 1e-12);
+    let e = load_motion(&file, Some(&model_path()), &FrameSelection::default()).unwrap_err();
+    assert!(e.to_string().starts_with("motion.model") && e.to_string().contains("needs no model"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -57,9 +57,9 @@ fn axis_amount(a: &TransformAxis, q: &[f64]) -> f64 {
 /// X_FM of a joint at coordinates `q` (all the model's, radians and metres).
 fn across(kind: &JointKind, q: &[f64]) -> Isometry3<f64> {
     match kind {
-        JointKind::Custom { rotations, translations } => {
-            let r = rotations.iter().fold(Rotation3::identity(), |r, a| r * about(&a.axis, axis_amount(a, q)));
-            let p = translations.iter().map(|a| a.axis.into_inner() * axis_amount(a, q)).sum();
+        JointKind::Custom(st) => {
+            let r = st.rotations.iter().fold(Rotation3::identity(), |r, a| r * about(&a.axis, axis_amount(a, q)));
+            let p = st.translations.iter().map(|a| a.axis.into_inner() * axis_amount(a, q)).sum();
             isometry(r, p)
         }
         JointKind::Scapulothoracic { coordinates: [ab, el, up, wing], radii_m, winging_origin_m, winging_direction_rad } => {

@@ -100,11 +100,21 @@ pub struct TransformAxis {
     pub function: AxisFunction,
 }
 
+/// A `CustomJoint`'s spatial transform: three rotations (a body-fixed sequence), then three
+/// translations.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpatialTransform {
+    /// `rotation1` … `rotation3`.
+    pub rotations: [TransformAxis; 3],
+    /// `translation1` … `translation3`.
+    pub translations: [TransformAxis; 3],
+}
+
 /// What a joint does between its parent and child frames.
 #[derive(Debug, Clone, PartialEq)]
 pub enum JointKind {
-    /// `CustomJoint`: three rotations (a body-fixed sequence) then three translations.
-    Custom { rotations: [TransformAxis; 3], translations: [TransformAxis; 3] },
+    /// `CustomJoint`.
+    Custom(Box<SpatialTransform>),
     /// `ScapulothoracicJoint` (Seth et al. 2016): an ellipsoid mobilizer (three coordinates) and
     /// a winging pin (the fourth).
     Scapulothoracic {
@@ -435,7 +445,7 @@ impl Parser<'_> {
                 coordinates[i].motion = CoordinateMotion::Translational;
             }
         }
-        Ok(JointKind::Custom { rotations, translations })
+        Ok(JointKind::Custom(Box::new(SpatialTransform { rotations, translations })))
     }
 
     fn function(&self, f: Node, at: &str) -> Result<AxisFunction, MotionError> {
