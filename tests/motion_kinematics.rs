@@ -14,6 +14,8 @@
 //! 10⁸ below the 0.1°, so any modelling slip (an axis order, a sign, a swapped
 //! ellipsoid radius) fails it.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use glenosim::motion::osim::CoordinateMotion;
@@ -22,12 +24,10 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 
 const TOLERANCE_DEG: f64 = 1e-9;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use common::{repo_path, scratch};
 
 fn model_path() -> PathBuf {
-    root().join("data/thoracoscapular/TSM_subject_noWeight.osim")
+    repo_path("data/thoracoscapular/TSM_subject_noWeight.osim")
 }
 
 fn kinematics() -> ModelKinematics {
@@ -51,7 +51,7 @@ struct Pinned {
 }
 
 fn pinned() -> Vec<Pinned> {
-    let text = std::fs::read_to_string(root().join("validation/motion/opensim_frames.csv")).unwrap();
+    let text = std::fs::read_to_string(repo_path("validation/motion/opensim_frames.csv")).unwrap();
     let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     let head: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |name: &str| head.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
@@ -109,7 +109,7 @@ fn orientations_match_opensim_at_pinned_frames_of_every_shared_motion() {
 fn shipped_motions_read_through_the_reader_give_the_same_frames() {
     let rows = pinned();
     for motion in ["ABD21", "FLX21"] {
-        let file = root().join(format!("data/thoracoscapular/{motion}.mot"));
+        let file = repo_path(&format!("data/thoracoscapular/{motion}.mot"));
         let m = load_motion(&file, Some(&model_path()), &FrameSelection::default()).unwrap();
         let mine: Vec<&Pinned> = rows.iter().filter(|p| p.motion == motion).collect();
         assert_eq!(mine.len(), 4);
@@ -151,7 +151,7 @@ fn glenosim_frames_follow_the_landmarks() {
 fn the_model_gives_the_arm_segments_and_the_2kg_variant_adds_2kg_to_the_hand() {
     // numbers of TSM_subject_noWeight.osim / TSM_subject_2kgWeight.osim (BodySet), read back
     let light = OsimModel::from_file(&model_path()).unwrap();
-    let heavy = OsimModel::from_file(&root().join("data/thoracoscapular/TSM_subject_2kgWeight.osim")).unwrap();
+    let heavy = OsimModel::from_file(&repo_path("data/thoracoscapular/TSM_subject_2kgWeight.osim")).unwrap();
     let humerus = light.body("humerus").unwrap();
     assert_eq!(humerus.mass_kg, 1.7650184258291826);
     assert_eq!(humerus.mass_center_m, Vector3::new(0.021950117736946696, -0.11878719323199137, -0.013136206000296318));
@@ -170,10 +170,8 @@ fn the_model_gives_the_arm_segments_and_the_2kg_variant_adds_2kg_to_the_hand() {
 
 /// A copy of ABD21.mot with `edit` applied to its text, in a scratch directory.
 fn edited_motion(tag: &str, edit: impl Fn(&str) -> String) -> PathBuf {
-    let text = std::fs::read_to_string(root().join("data/thoracoscapular/ABD21.mot")).unwrap();
-    let dir = std::env::temp_dir().join(format!("glenosim_motion_{}_{tag}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("bad.mot");
+    let text = std::fs::read_to_string(repo_path("data/thoracoscapular/ABD21.mot")).unwrap();
+    let file = scratch("motion", tag).join("bad.mot");
     std::fs::write(&file, edit(&text)).unwrap();
     file
 }
@@ -232,7 +230,7 @@ fn bad_motions_name_file_column_and_row() {
     let s = load_err(&f).1;
     assert!(s.contains("no column for coordinate `pro_sup`"), "{s}");
     // a .mot without its model, and a file of another kind
-    let e = load_motion(&root().join("data/thoracoscapular/ABD21.mot"), None, &FrameSelection::default()).unwrap_err();
+    let e = load_motion(&repo_path("data/thoracoscapular/ABD21.mot"), None, &FrameSelection::default()).unwrap_err();
     assert!(e.to_string().starts_with("motion.model"), "{e}");
     let e = load_motion(&model_path(), None, &FrameSelection::default()).unwrap_err();
     assert!(e.to_string().contains(".mot or .sto"), "{e}");
@@ -255,8 +253,7 @@ fn bad_models_name_the_element() {
 
 #[test]
 fn an_isb_angle_csv_loads_without_a_model_and_refuses_one() {
-    let dir = std::env::temp_dir().join(format!("glenosim_motion_{}_csv", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("motion", "csv");
     let file = dir.join("isb.csv");
     let rows: String = (0..=20)
         .map(|i| format!("{},34,{},3,0,{},0\n", i as f64 * 0.05, 17.0 + i as f64, 10.0 + 4.0 * i as f64))

@@ -261,7 +261,7 @@ mod tests {
     #[test]
     fn arm_pose_of_an_upright_frame_is_the_sweep_pose() {
         // the same scapula and humerus orientations as a sweep pose give the same ArmPose
-        let rhythm = crate::geometry::ScapularRhythm::mcclure2001(crate::scenario::kinematics::OutsideRange::Linear).unwrap();
+        let rhythm = crate::geometry::ScapularRhythm::constant_ratio(2.0).unwrap();
         let sweep = crate::geometry::arm_pose(70.0, 34.45, 12.0, &rhythm).unwrap();
         let f = MotionFrame::new(
             0.0,
