@@ -103,7 +103,9 @@ impl FrameSelection {
         let kept: Vec<usize> =
             (0..times_s.len()).filter(|&i| times_s[i] >= lo && times_s[i] <= hi).step_by(self.every).collect();
         if kept.is_empty() {
-            let (first, last) = (times_s[0], times_s[times_s.len() - 1]);
+            let (Some(first), Some(last)) = (times_s.first(), times_s.last()) else {
+                return Err(MotionError::File { file: file.into(), message: "the motion has no frames".into() });
+            };
             return Err(bad("start_s", format!("no frame of {file} ({first} s to {last} s) lies in the window {lo} s to {hi} s")));
         }
         Ok(kept)
@@ -254,6 +256,8 @@ mod tests {
         assert!(e.starts_with("motion.every"), "{e}");
         let e = FrameSelection { start_s: Some(2.0), ..Default::default() }.indices("m.mot", &t).unwrap_err().to_string();
         assert!(e.contains("m.mot") && e.contains("no frame"), "{e}");
+        let e = FrameSelection::default().indices("m.mot", &[]).unwrap_err().to_string();
+        assert!(e.contains("m.mot") && e.contains("no frames"), "{e}");
         let e = FrameSelection { start_s: Some(0.5), end_s: Some(0.2), ..Default::default() }.indices("m", &t).unwrap_err();
         assert!(e.to_string().starts_with("motion.end_s"), "{e}");
     }

@@ -253,7 +253,8 @@ impl Parser<'_> {
 
     fn fixed<const N: usize>(&self, node: Node, at: &str) -> Result<[f64; N], MotionError> {
         let v = self.numbers(node, at)?;
-        v.clone().try_into().map_err(|_| self.err(at, format!("needs {N} numbers, has {}", v.len())))
+        let n = v.len();
+        v.try_into().map_err(|_| self.err(at, format!("needs {N} numbers, has {n}")))
     }
 
     fn vec3(&self, node: Node, at: &str) -> Result<Vector3<f64>, MotionError> {
