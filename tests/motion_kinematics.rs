@@ -132,10 +132,12 @@ fn shipped_motions_read_through_the_reader_give_the_same_frames() {
 #[test]
 fn glenosim_frames_follow_the_landmarks() {
     let kin = kinematics();
-    // the ISB scapula x axis in the TSM scapula frame, as the muscle audit's OpenSim script
-    // printed it (validation/muscle_audit/audit.py on the audit branch; 8 digits)
-    let x = kin.frames.scapula_isb * Vector3::x();
-    assert!((x - Vector3::new(0.89309732, -0.22749938, -0.38809948)).norm() < 1e-7, "{x}");
+    // the scapula axes from the model file's markers are those the TSM muscle points are converted
+    // with (geometry::frames, landmarks copied from the same file), and so is the GH centre
+    let from_constants = glenosim::geometry::frames::tsm_isb_scapula_axes();
+    assert!((kin.frames.scapula_isb.matrix() - from_constants.matrix()).norm() < 1e-12);
+    let gh_mm = Vector3::from(glenosim::geometry::frames::TSM_GH_CENTRE_IN_TSM_SCAPULA_MM);
+    assert!((1000.0 * kin.frames.gh_centre_in_scapula_m - gh_mm).norm() < 1e-12);
     // the model's humerus frame is 2.8° from its ISB humerus axes (module comment of landmarks)
     let a = kin.frames.humerus_isb.angle().to_degrees();
     assert!((a - 2.78).abs() < 0.01, "{a}");

@@ -146,7 +146,12 @@ pub fn clavicle_vector_from_mobl(v: Vector3<f64>) -> Vector3<f64> {
 /// R_tsm: the ISB scapula axes (columns) in the TSM scapula frame, from its `aa`, `ts`, `ai`
 /// markers (Wu et al. 2005): z = (AA − TS)/|AA − TS|, x ∝ (TS − AI) × (AA − AI), y = z × x.
 pub fn tsm_isb_scapula_axes() -> Rotation3<f64> {
-    let (aa, ts, ai) = (Vector3::from(TSM_AA_MM), Vector3::from(TSM_TS_MM), Vector3::from(TSM_AI_MM));
+    isb_scapula_axes(Vector3::from(TSM_AA_MM), Vector3::from(TSM_TS_MM), Vector3::from(TSM_AI_MM))
+}
+
+/// The ISB scapula axes (columns) from the landmarks AA, TS, AI in any frame (Wu et al. 2005):
+/// z = (AA − TS)/|AA − TS|, x ∝ (TS − AI) × (AA − AI) (forward), y = z × x (upward).
+pub fn isb_scapula_axes(aa: Vector3<f64>, ts: Vector3<f64>, ai: Vector3<f64>) -> Rotation3<f64> {
     let z = (aa - ts).normalize();
     let x = (ts - ai).cross(&(aa - ai)).normalize();
     let y = z.cross(&x);

@@ -12,7 +12,8 @@
 //!   the plane (EL, EM, GH), pointing forward; z = x × y (lateral).
 //!
 //! **glenosim's frames for the thoracoscapular model (TSM).** Scapula: the ISB axes above from
-//! the markers `aa`, `ts`, `ai` (the same construction as the TSM conversion of muscle points,
+//! the markers `aa`, `ts`, `ai` (the same function as the TSM conversion of muscle points,
+//! `geometry::frames::tsm_isb_scapula_axes`, here on the markers of the model file read;
 //! docs/MODEL.md §5.1). Thorax: the ISB thorax from `ij`, `c7`, `t8`, `px`; the model's thorax
 //! body frame is 7.5° from it. Humerus: the model's humerus body frame itself (origin at the GH
 //! centre, y up the shaft), because humerus points of the muscle data are used in it as they
@@ -38,13 +39,8 @@ pub fn isb_thorax_axes(ij: Vector3<f64>, c7: Vector3<f64>, t8: Vector3<f64>, px:
     axes(x, y, z)
 }
 
-/// ISB scapula axes from AA, TS, AI.
-pub fn isb_scapula_axes(aa: Vector3<f64>, ts: Vector3<f64>, ai: Vector3<f64>) -> Rotation3<f64> {
-    let z = (aa - ts).normalize();
-    let x = (ts - ai).cross(&(aa - ai)).normalize();
-    let y = z.cross(&x);
-    axes(x, y, z)
-}
+/// ISB scapula axes from AA, TS, AI: the construction of the TSM conversion of muscle points.
+pub use crate::geometry::frames::isb_scapula_axes;
 
 /// ISB humerus axes (option 1) from the GH centre and the lateral and medial epicondyles.
 pub fn isb_humerus_axes(gh: Vector3<f64>, el: Vector3<f64>, em: Vector3<f64>) -> Rotation3<f64> {
