@@ -255,6 +255,7 @@ fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bo
                 m.translation_si_range_mm[0], m.translation_si_range_mm[1]
             );
         }
+        println!("  profile: {}", result.profile.describe());
         println!("  wrote {} in {}", files.join(", "), out_dir.display());
     }
     let bad: Vec<&glenosim::study::abduction::PoseResult> =

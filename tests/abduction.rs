@@ -38,7 +38,7 @@ fn check_pose_tangent(text: &str) -> usize {
     for elevation in [30.0, 90.0] {
         let pose = s.kinematics.pose(elevation).unwrap();
         let sharing = PoseSharing::Stress { algorithm: QpAlgorithm::NullSpace };
-        let input = PoseInput { units: &s.units, pose: &pose, frame: &s.frame, head_radius_mm: 24.0, glenoid_radius_mm: 30.0, arm_mass_kg: 3.75, hand_load_n: 0.0, sharing: &sharing, stability_cone_deg: cone };
+        let input = PoseInput { units: &s.units, pose: &pose, frame: &s.frame, head_radius_mm: 24.0, glenoid_radius_mm: 30.0, arm_mass_kg: 3.75, hand_load_n: 0.0, sharing: &sharing, stability_cone_deg: cone, rim_check: None };
         // A head pressed 0.05 mm into the glenoid and shifted: in contact, not in equilibrium.
         let c = s.frame.point_to_scapula(Vector3::new(0.2, 0.3, 24.0 - 0.05));
         let e = evaluate_pose(&input, &mut compliance, c, &[], &settings).unwrap();
@@ -164,6 +164,7 @@ fn emg_fed_the_stress_activations_returns_the_stress_solution() {
             hand_load_n: 0.0,
             sharing: &emg,
             stability_cone_deg: Some(25.0),
+            rim_check: None,
         };
         let (em, rec) = solve_pose(&input, &mut compliance, Vector3::from(st.head_centre_mm), &[], &settings, &newton, Default::default()).unwrap();
         assert!(rec.converged, "{}°: {rec:?}", st.elevation_deg);
@@ -253,4 +254,43 @@ fn default_study_converges_and_every_pose_balances() {
         assert!(moment.norm() < 0.1, "{}: {moment:?} N·mm", p["elevation_deg"]);
     }
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Fail fast (issue 8 part 5, docs/MODEL.md §9): on a rim 10 mm across (θ_rim = asin(5/30) =
+/// 9.59° all round), the 25° stability cone holds the stress method's resultant at up to 25°
+/// from the normal, beyond the rim by more than the default 5° margin: the pose is stopped
+/// at the rigid seat, after the sharing alone (SEAT_ITERATIONS + 1 QPs, no contact solve and
+/// no Newton iteration), with both angles in its message. The same pose on the default 30 mm
+/// rim (θ_rim = 30°) passes the check and converges.
+#[test]
+fn a_resultant_past_the_rim_is_rejected_at_the_seat_with_its_angles() {
+    use glenosim::solve::pose::{DEFAULT_RIM_MARGIN_DEG, SEAT_ITERATIONS};
+    let kinematics = "[kinematics]\nelevation_deg = { from = 30.0, to = 30.0, step = 1.0 }\n";
+    let narrow = scenario(&format!("{COARSE}{CONE}{kinematics}[implant]\nrim_si_mm = 10.0\nrim_ap_mm = 10.0\n"));
+    let (r, _) = run_abduction_study(&narrow, Default::default()).unwrap();
+    let p = &r.poses[0];
+    assert_eq!(p.status, PoseStatus::BeyondRim, "{:?}", p.message);
+    let check = p.rim_check.expect("the rim check ran");
+    // θ_rim = asin(r/R) with r = 5 mm, R = 30 mm; 1e-9: rounding of asin and of the
+    // ellipse radius at the resultant's azimuth (a circle: the same at every azimuth).
+    assert!((check.rim_deg - (5.0f64 / 30.0).asin().to_degrees()).abs() < 1e-9, "{check:?}");
+    // The 16-facet polygon inscribed in the 25° cone admits angles between its facet middles,
+    // atan(tan 25° · cos(π/16)) = 24.58°, and its vertices at 25°; the cone binds here, so the
+    // resultant lies on it (from 24.5°).
+    assert!(check.angle_deg > 24.5 && check.angle_deg < 25.0 + 1e-6, "{check:?}");
+    assert!(check.angle_deg > check.rim_deg + DEFAULT_RIM_MARGIN_DEG);
+    let message = p.message.as_deref().unwrap();
+    for angle in [check.angle_deg, check.rim_deg] {
+        assert!(message.contains(&format!("{angle:.1}°")), "{message}");
+    }
+    assert_eq!(p.profile.evaluations, 0, "no contact evaluation before the rejection");
+    assert_eq!(p.profile.sharing_qps, SEAT_ITERATIONS + 1);
+    assert_eq!(p.record.iterations, 0);
+
+    let default_rim = scenario(&format!("{COARSE}{CONE}{kinematics}"));
+    let (r, _) = run_abduction_study(&default_rim, Default::default()).unwrap();
+    let p = &r.poses[0];
+    assert_eq!(p.status, PoseStatus::Converged, "{:?}", p.message);
+    let check = p.rim_check.expect("the rim check ran");
+    assert!((check.rim_deg - 30.0).abs() < 1e-9 && check.angle_deg < check.rim_deg, "{check:?}");
 }

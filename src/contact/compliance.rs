@@ -153,6 +153,8 @@ pub struct SurfaceCompliance<'a> {
     store: &'a ComplianceStore,
     /// Solves with the factorised stiffness done by this user (3 per surface node built).
     pub solves: usize,
+    /// Blocks of up to [`BLOCK_NODES`] surface nodes this user built (one batch solve each).
+    pub blocks_built: usize,
     /// Wall time this user spent building (or waiting for) columns, s.
     pub solve_s: f64,
 }
@@ -161,7 +163,7 @@ impl<'a> SurfaceCompliance<'a> {
     /// `store` must have been made for `surface`, and used only with `body`.
     pub fn new(body: &'a ElasticBody, surface: &'a ArticularSurface, store: &'a ComplianceStore) -> Self {
         debug_assert_eq!(store.n_surface, surface.len());
-        Self { body, surface, store, solves: 0, solve_s: 0.0 }
+        Self { body, surface, store, solves: 0, blocks_built: 0, solve_s: 0.0 }
     }
 
     pub fn surface(&self) -> &'a ArticularSurface {
@@ -180,7 +182,9 @@ impl<'a> SurfaceCompliance<'a> {
         missing.dedup();
         let t0 = Instant::now();
         let (body, surface, store) = (self.body, self.surface, self.store);
-        self.solves += missing.par_iter().with_max_len(1).map(|&b| store.build(body, surface, b)).sum::<usize>();
+        let solved: Vec<usize> = missing.par_iter().with_max_len(1).map(|&b| store.build(body, surface, b)).collect();
+        self.solves += solved.iter().sum::<usize>();
+        self.blocks_built += solved.iter().filter(|&&s| s > 0).count();
         self.solve_s += t0.elapsed().as_secs_f64();
     }
 

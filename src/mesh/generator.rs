@@ -116,6 +116,25 @@ impl CapGeometry {
             * dphi
     }
 
+    /// θ_rim(φ) = asin(r(φ)/R) (radians), r(φ) = (cos²φ/a² + sin²φ/b²)^(−1/2): the polar angle
+    /// seen from the centre of curvature C of the rim along azimuth φ (radians, from anterior
+    /// towards superior), which is also the angle from −z of the articular surface's normal
+    /// there (docs/MODEL.md §2). The one definition of the rim's angle in the program.
+    pub fn rim_polar_angle_rad(&self, azimuth_rad: f64) -> f64 {
+        RimShape::new(self).polar_angle(azimuth_rad)
+    }
+
+    /// For a force F pressed onto the glenoid (glenoid axes, N): its angle from −z and the rim's
+    /// angle θ_rim at F's azimuth, both in degrees. A frictionless sphere in this cavity feels
+    /// nodal forces along the cavity's normals, all within the rim, so their resultant can
+    /// point past the rim only as far as the elastic rim edge lets it (docs/MODEL.md §8).
+    /// A force that does not press into the glenoid (F_z ≥ 0) is more than 90° from −z.
+    pub fn angle_and_rim_deg(&self, force_glenoid_n: [f64; 3]) -> (f64, f64) {
+        let [x, y, z] = force_glenoid_n;
+        let shear = (x * x + y * y).sqrt();
+        (shear.atan2(-z).to_degrees(), self.rim_polar_angle_rad(y.atan2(x)).to_degrees())
+    }
+
     /// Exact volume of the layer: V = Ω ((R + t)³ − R³) / 3.
     pub fn exact_volume_mm3(&self) -> f64 {
         let r = self.glenoid_radius_mm;
@@ -632,6 +651,22 @@ fn zip_rings(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rim_angle_follows_the_ellipse_and_force_angles_are_measured_from_the_inward_normal() {
+        // An elliptical rim 20 mm across AP (a = 10) and 36 mm SI (b = 18) on R = 30 mm.
+        let cap = CapGeometry { rim_ap_mm: 20.0, rim_si_mm: 36.0, ..Default::default() };
+        let asin_deg = |r: f64| (r / 30.0f64).asin().to_degrees();
+        // Along the axes the ellipse's radius is a or b; 1e-12: rounding only.
+        assert!((cap.rim_polar_angle_rad(0.0).to_degrees() - asin_deg(10.0)).abs() < 1e-12);
+        assert!((cap.rim_polar_angle_rad(std::f64::consts::FRAC_PI_2).to_degrees() - asin_deg(18.0)).abs() < 1e-12);
+        // A force 40° from −z towards superior (+y) pressing in: its angle, and b's rim angle.
+        let t = 40f64.to_radians();
+        let (angle, rim) = cap.angle_and_rim_deg([0.0, 100.0 * t.sin(), -100.0 * t.cos()]);
+        assert!((angle - 40.0).abs() < 1e-12 && (rim - asin_deg(18.0)).abs() < 1e-12, "{angle} {rim}");
+        // Pulling out (F_z > 0): beyond 90°.
+        assert!(cap.angle_and_rim_deg([10.0, 0.0, 1.0]).0 > 90.0);
+    }
     use crate::mesh::quality::{check, tet_metrics};
     use std::collections::HashMap;
     use std::time::Instant;

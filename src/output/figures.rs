@@ -915,6 +915,8 @@ pub(crate) mod test_data {
             status,
             message: (status != PoseStatus::Converged).then(|| format!("synthetic {status:?} at {e}° <&>")),
             record: PoseRecord::default(),
+            profile: Default::default(),
+            rim_check: None,
             head_centre_mm: [0.0; 3],
             head_translation_mm: if failed { nan3 } else { [scale * ap, scale * si, -0.05] },
             contact_force_n: if failed { nan3 } else { [0.0, 0.0, force] },
@@ -966,6 +968,7 @@ pub(crate) mod test_data {
             sweep_s: 0.0,
             compliance_solves: 0,
             total_s: 0.0,
+            profile: Default::default(),
         }
     }
 

@@ -97,6 +97,7 @@ pub fn write_abduction_study(dir: &Path, scenario: &str, result: &AbductionResul
         "emg_driven_units": result.emg_units,
         "mesh": result.mesh,
         "solver": { "times_s": result.times, "sweep_s": result.sweep_s, "compliance_solves": result.compliance_solves, "total_s": result.total_s },
+        "profile": result.profile,
     });
     let files = [
         ("results.csv", csv),

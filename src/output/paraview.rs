@@ -109,6 +109,7 @@ fn status_name(s: PoseStatus) -> &'static str {
         PoseStatus::NotConverged => "not converged",
         PoseStatus::Infeasible => "infeasible",
         PoseStatus::Failed => "failed",
+        PoseStatus::BeyondRim => "beyond the rim",
     }
 }
 

@@ -60,6 +60,7 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
         result.sweep_s,
         result.compliance_solves
     );
+    let _ = writeln!(h, "<p>Profile (README, “Reading the profile”): {}.</p>", escape_markup(&result.profile.describe()));
 
     h.push_str("<h2>Summary per method</h2>\n<p>Over converged poses; glenoid frame for translations (AP + anterior, SI + superior).</p>\n<table>\n<tr><th class=\"l\">method</th><th>poses</th><th>converged</th><th>not converged</th><th>infeasible</th><th>failed</th><th>peak joint force (N)</th><th>peak (BW)</th><th>at (°)</th><th>AP range (mm)</th><th>SI range (mm)</th><th>peak pressure (MPa)</th><th>at (°)</th><th>at ≈90°: elevation (°), force (N), area (mm²), peak pressure (MPa)</th></tr>\n");
     for m in method_summaries(result) {
@@ -145,6 +146,7 @@ pub fn study_report_html(manifest: &StudyManifest, scenario_text: &str, figures:
     };
     let keys = manifest.keys.iter().map(|k| format!("<code>{}</code>", escape_markup(k))).collect::<Vec<_>>().join(", ");
     let _ = writeln!(h, "<p>{held}, varying {keys}; {status}. Plan fingerprint {}.</p>", escape_markup(&manifest.fingerprint));
+    let _ = writeln!(h, "<p>Profile (README, “Reading the profile”): {}.</p>", escape_markup(&manifest.study_profile().describe()));
 
     h.push_str("<h2>Summary per variant and method</h2>\n<p>Over each variant's converged poses; glenoid frame for translations (SI + superior, AP + anterior). Each variant links to its own report.</p>\n<table>\n<tr><th class=\"l\">variant</th>");
     for k in &manifest.keys {

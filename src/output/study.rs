@@ -127,7 +127,8 @@ pub fn read_manifest(dir: &Path) -> io::Result<StudyManifest> {
 /// Writes `study.json` only (a shard, or a study interrupted before its tables).
 pub fn write_manifest(dir: &Path, manifest: &StudyManifest) -> io::Result<()> {
     std::fs::create_dir_all(dir)?;
-    write_atomic(&dir.join("study.json"), &serde_json::to_vec_pretty(manifest).map_err(io::Error::other)?)
+    let manifest = StudyManifest { profile: Some(manifest.study_profile()), ..manifest.clone() };
+    write_atomic(&dir.join("study.json"), &serde_json::to_vec_pretty(&manifest).map_err(io::Error::other)?)
 }
 
 /// Writes the study files of a whole study into `dir` (its variants already under

@@ -382,7 +382,7 @@ pub(crate) mod test_data {
                     }
                     _ => (VariantStatus::Done, None),
                 };
-                variants.push(VariantRecord { id, index, label, values, status, message, methods, wall_s: 1.0 });
+                variants.push(VariantRecord { id, index, label, values, status, message, methods, wall_s: 1.0, profile: None });
             }
         }
         StudyManifest {
@@ -395,6 +395,7 @@ pub(crate) mod test_data {
             figures: true,
             report: true,
             variants,
+            profile: None,
         }
     }
 }

@@ -99,6 +99,7 @@ impl StudyPlan {
             figures: self.figures,
             report: self.report,
             variants: records,
+            profile: None,
         }
     }
 }
@@ -231,6 +232,7 @@ fn run_group(plan: &StudyPlan, members: &[usize], out_dir: &Path, control: Study
                         message: None,
                         methods: method_summaries(&result),
                         wall_s,
+                        profile: Some(result.profile.clone()),
                     };
                     let written = write_variant(out_dir, v, &record, |dir| {
                         write_abduction_outputs(
@@ -271,6 +273,7 @@ fn write_failed(plan: &StudyPlan, i: usize, out_dir: &Path, message: String, wal
         message: Some(message),
         methods: Vec::new(),
         wall_s,
+        profile: None,
     };
     // If even this cannot be written the record still reaches the manifest.
     let _ = write_variant(out_dir, v, &record, |_| Ok(()));
@@ -379,7 +382,7 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<StudyManifest, MergeErr
         let copied = fill_variant_dir(out_dir, &record.id, |partial| copy_dir(&src, partial));
         copied.map_err(|e| MergeError::Write { dir: out_dir.display().to_string(), source: io::Error::new(e.kind(), format!("{}: {e}", src.display())) })?;
     }
-    let manifest = StudyManifest { shard: None, variants: by_index.into_values().map(|(_, r)| r).collect(), ..first };
+    let manifest = StudyManifest { shard: None, variants: by_index.into_values().map(|(_, r)| r).collect(), profile: None, ..first };
     crate::output::study::write_study_outputs(out_dir, &manifest).map_err(write_err)?;
     Ok(manifest)
 }

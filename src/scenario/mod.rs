@@ -252,6 +252,31 @@ pub struct SolverSpec {
     /// Surface nodes closer than this to the head (rigid gap, mm) enter the contact problem;
     /// widened automatically if the surface moves by more than half of it. Default 0.5.
     pub candidate_margin_mm: f64,
+    /// Abduction poses: before Newton, seat the head rigidly along the muscle + load resultant
+    /// (sharing only, no contact) and stop at once with status `beyond_rim` if the resultant
+    /// points past the rim (docs/MODEL.md §9, Fail fast). Generated implants only. Default true.
+    pub fail_fast: bool,
+    /// How far past the rim's angle (degrees) the resultant may point before `fail_fast`
+    /// rejects the pose: the elastic rim edge carries some load beyond its normal. Default
+    /// [`crate::solve::pose::DEFAULT_RIM_MARGIN_DEG`].
+    pub fail_fast_margin_deg: f64,
+    /// Start of each abduction pose's Newton solve, always with the last converged contact set:
+    /// `previous` (the last converged pose's head centre), `extrapolated` (linear in elevation
+    /// from the two last poses when both converged, else `previous`), `rigid_seat` (the head
+    /// seated along the resultant from the sharing alone) or `auto` (`previous`, unless the
+    /// rigid seat is more than [`crate::solve::pose::LARGE_STEP_MM`] from it: then the seat).
+    /// Default `auto`.
+    pub predictor: Predictor,
+}
+
+/// The start of a pose's Newton solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Predictor {
+    Auto,
+    Previous,
+    Extrapolated,
+    RigidSeat,
 }
 
 /// Taken from `solve::NewtonSettings::default()` and `contact::ContactSettings::default()`.
@@ -263,6 +288,9 @@ impl Default for SolverSpec {
             force_tolerance: newton.force_tolerance,
             increment_tolerance_mm: newton.increment_tolerance_mm,
             candidate_margin_mm: ContactSettings::default().candidate_margin_mm,
+            fail_fast: true,
+            fail_fast_margin_deg: crate::solve::pose::DEFAULT_RIM_MARGIN_DEG,
+            predictor: Predictor::Auto,
         }
     }
 }
@@ -467,6 +495,9 @@ impl LoadedScenario {
         positive("solver.force_tolerance", so.force_tolerance)?;
         positive("solver.increment_tolerance_mm", so.increment_tolerance_mm)?;
         positive("solver.candidate_margin_mm", so.candidate_margin_mm)?;
+        if !(so.fail_fast_margin_deg >= 0.0 && so.fail_fast_margin_deg < 90.0) {
+            return Err(self.invalid("solver.fail_fast_margin_deg", "must be in [0, 90) degrees"));
+        }
         Ok(())
     }
 

@@ -22,11 +22,15 @@
 //! [`solve_pose`] hands this problem to the Newton driver ([`super::newton`]). The equations
 //! are those of docs/MODEL.md §9.
 
+use std::time::Instant;
+
 use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
 
 use crate::contact::{solve_contact, ContactError, ContactSettings, ContactState, SurfaceCompliance};
 use crate::geometry::frames::GlenoidFrame;
 use crate::geometry::ArmPose;
+use crate::mesh::generator::CapGeometry;
 use crate::muscle::{arm_load, evaluate_all, MuscleState, MuscleUnit};
 use crate::sharing::{SharingError, SharingSolution};
 use crate::solve::newton::{self, Evaluation, NewtonControl, NewtonError, NewtonProblem, NewtonRecord, NewtonSettings};
@@ -52,6 +56,10 @@ pub struct PoseInput<'a> {
     /// the force the humerus pushes onto the glenoid, F = Σ fᵢdᵢ (active) + Σ W + Σ passiveᵢdᵢ, must point
     /// into the glenoid within this angle of its normal (`sharing::StabilityCone`, 16 facets).
     pub stability_cone_deg: Option<f64>,
+    /// The fail-fast rim check ([`rim_check`]): the implant's cap (its rim, glenoid axes) and
+    /// the margin past the rim allowed for edge loading (degrees); `None` skips the check (a
+    /// user mesh, whose rim is not an ellipse on a sphere, or `solver.fail_fast = false`).
+    pub rim_check: Option<(CapGeometry, f64)>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -82,6 +90,10 @@ pub struct PoseEvaluation {
     pub residual_n: Vector3<f64>,
     /// ∂r/∂c, N/mm.
     pub jacobian_n_per_mm: Matrix3<f64>,
+    /// Wall time of this evaluation's sharing QP (with its sensitivities) and of its contact
+    /// solve (compliance blocks built on the way included), s.
+    pub sharing_s: f64,
+    pub contact_s: f64,
 }
 
 /// One part's term of the humerus's force equation: its force on the humerus and the
@@ -97,6 +109,40 @@ pub fn assemble(parts: &[Contribution]) -> (Vector3<f64>, Matrix3<f64>) {
     parts.iter().fold((Vector3::zeros(), Matrix3::zeros()), |(r, j), p| (r + p.force_n, j + p.tangent_n_per_mm))
 }
 
+/// The muscle and load side of a pose at one head centre: everything but the contact.
+pub struct MuscleSide {
+    pub muscles: Vec<MuscleState>,
+    pub external_loads: Vec<(Vector3<f64>, Vector3<f64>)>,
+    pub sharing: SharingSolution,
+    /// ∂fᵢ/∂c_k of the active forces (k = 0, 1, 2), the sharing's active set held.
+    pub d_active: [Vec<f64>; 3],
+    /// Total tension of each unit (active + passive), N.
+    pub forces_n: Vec<f64>,
+    /// Wall time of the sharing QP and its sensitivities, s.
+    pub sharing_s: f64,
+}
+
+impl MuscleSide {
+    /// Σ fᵢdᵢ + Σ W: the force of muscles and loads on the humerus, scapula frame, N.
+    pub fn resultant_n(&self) -> Vector3<f64> {
+        self.muscles.iter().zip(&self.forces_n).map(|(m, f)| m.element_force(*f)).sum::<Vector3<f64>>()
+            + arm_load::resultant(&self.external_loads)
+    }
+}
+
+/// Muscles (paths, moment arms), loads and the sharing QP at head centre `c` (scapula frame).
+pub fn muscle_side(input: &PoseInput, c: Vector3<f64>) -> Result<MuscleSide, PoseError> {
+    let muscles = evaluate_all(input.units, input.pose, c, input.head_radius_mm);
+    let external_loads = arm_load::external_loads(input.pose, c, input.arm_mass_kg, input.hand_load_n);
+    let t_sharing = Instant::now();
+    let data = SharingData::new(input.units, &muscles, &external_loads, c);
+    let cone = input.stability_cone_deg.map(|deg| data.stability_cone(input.frame.normal().normalize(), deg));
+    let (sharing, d_active) = share(input.sharing, &data, cone)?;
+    let sharing_s = t_sharing.elapsed().as_secs_f64();
+    let forces_n: Vec<f64> = (0..muscles.len()).map(|i| sharing.forces_n[i] + muscles[i].passive_force_n).collect();
+    Ok(MuscleSide { muscles, external_loads, sharing, d_active, forces_n, sharing_s })
+}
+
 /// Evaluates the humerus at head centre `c` (scapula frame): the parts (muscles with their
 /// sharing, loads, contact from `warm_active`), then their sum.
 pub fn evaluate_pose(
@@ -107,16 +153,13 @@ pub fn evaluate_pose(
     contact_settings: &ContactSettings,
 ) -> Result<PoseEvaluation, PoseError> {
     let c = head_centre_mm;
-    let muscles = evaluate_all(input.units, input.pose, c, input.head_radius_mm);
-    let external_loads = arm_load::external_loads(input.pose, c, input.arm_mass_kg, input.hand_load_n);
-    let data = SharingData::new(input.units, &muscles, &external_loads, c);
-    let cone = input.stability_cone_deg.map(|deg| data.stability_cone(input.frame.normal().normalize(), deg));
-    let (sharing, d_active) = share(input.sharing, &data, cone)?;
-    let forces_n: Vec<f64> = (0..muscles.len()).map(|i| sharing.forces_n[i] + muscles[i].passive_force_n).collect();
+    let MuscleSide { muscles, external_loads, sharing, d_active, forces_n, sharing_s } = muscle_side(input, c)?;
 
+    let t_contact = Instant::now();
     let c_glenoid = input.frame.point_to_glenoid(c);
     let contact = solve_contact(compliance, c_glenoid, input.head_radius_mm, warm_active, contact_settings)?;
     let (contact_force_on_head_n, k_head) = contact.force_and_stiffness_in(&input.frame.glenoid_to_scapula);
+    let contact_s = t_contact.elapsed().as_secs_f64();
 
     let mut parts = vec![
         Contribution { force_n: contact_force_on_head_n, tangent_n_per_mm: -k_head },
@@ -137,6 +180,8 @@ pub fn evaluate_pose(
         external_loads,
         residual_n,
         jacobian_n_per_mm,
+        sharing_s,
+        contact_s,
     })
 }
 
@@ -168,6 +213,43 @@ const POSE_FALLBACK_STEP_MM: f64 = 0.02;
 /// Approach of the seated head in the predictor, mm: a light contact, a few contact nodes.
 const SEATING_APPROACH_MM: f64 = 0.02;
 
+/// Margin past the rim's angle allowed by the fail-fast check, degrees: measured on the
+/// default implant (README, Fail fast): converged poses reach at most TBD° past the rim.
+pub const DEFAULT_RIM_MARGIN_DEG: f64 = 5.0;
+
+/// A step between poses is large when the rigid seat of the new pose is farther than this
+/// from the previous pose's head centre, mm: the `auto` predictor then starts from the seat.
+/// Measured on the default study (README, "Where the time goes"): from the previous centre,
+/// Newton converged directly for moves up to 0.5 mm and wandered (building compliance over
+/// much of the surface) before a retry from the seat for moves of 0.85 mm and more.
+pub const LARGE_STEP_MM: f64 = 0.5;
+
+/// Fixed-point steps of the rigid seat ([`rigid_seat`]): the resultant's direction changes
+/// by well under a degree after the first step, since it depends weakly on c.
+pub const SEAT_ITERATIONS: usize = 3;
+
+/// Where one pose's time went: wall time and counts of its phases. The Newton iterations and
+/// line-search cuts are in the pose's [`NewtonRecord`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseProfile {
+    /// Wall time of the pose: predictor, rim check, Newton runs, s.
+    pub wall_s: f64,
+    /// Residual evaluations (each a sharing QP and a contact solve): Newton iterates and
+    /// line-search trials of every run.
+    pub evaluations: usize,
+    /// Sharing QPs solved (evaluations + the predictor's sharing-only steps) and their time
+    /// (with the KKT sensitivities), s.
+    pub sharing_qps: usize,
+    pub sharing_s: f64,
+    /// Contact solves (one per evaluation) and their time without compliance building, s.
+    pub contact_solves: usize,
+    pub contact_s: f64,
+    /// Compliance blocks built during this pose (one batch solve with the factor each) and
+    /// their wall time, s.
+    pub compliance_blocks: usize,
+    pub compliance_s: f64,
+}
+
 /// The pose as a problem for the Newton driver.
 struct PoseProblem<'a, 'c> {
     input: &'a PoseInput<'a>,
@@ -175,6 +257,7 @@ struct PoseProblem<'a, 'c> {
     /// Contact active set the first evaluation of a run starts from.
     warm_active: Vec<usize>,
     contact_settings: &'a ContactSettings,
+    profile: &'a mut PoseProfile,
 }
 
 impl NewtonProblem<3> for PoseProblem<'_, '_> {
@@ -184,6 +267,11 @@ impl NewtonProblem<3> for PoseProblem<'_, '_> {
     fn evaluate(&mut self, c: &Vector3<f64>, previous: Option<&PoseEvaluation>) -> Result<Evaluation<3, PoseEvaluation>, PoseError> {
         let warm = previous.map_or(&self.warm_active, |e| &e.contact.active);
         let e = evaluate_pose(self.input, self.compliance, *c, warm, self.contact_settings)?;
+        self.profile.evaluations += 1;
+        self.profile.sharing_qps += 1;
+        self.profile.sharing_s += e.sharing_s;
+        self.profile.contact_solves += 1;
+        self.profile.contact_s += e.contact_s;
         Ok(Evaluation {
             residual: e.residual_n,
             // Fewer than three contact nodes cannot hold the head in three directions.
@@ -220,7 +308,15 @@ impl NewtonProblem<3> for PoseProblem<'_, '_> {
     /// iterates: restart from the head seated along the resultant, with a cold contact set.
     fn restart(&mut self, last: &PoseEvaluation) -> Result<Option<Vector3<f64>>, PoseError> {
         self.warm_active.clear();
-        Ok(Some(seat_along_resultant(self.input, self.compliance, last.head_centre_mm, self.contact_settings)))
+        let start = match rigid_seat(self.input, last.head_centre_mm) {
+            Ok(seat) => {
+                self.profile.sharing_qps += seat.sharing_qps;
+                self.profile.sharing_s += seat.sharing_s;
+                seat.head_centre_mm
+            }
+            Err(_) => last.head_centre_mm,
+        };
+        Ok(Some(start))
     }
 }
 
@@ -242,37 +338,144 @@ pub fn solve_pose(
     settings: &NewtonSettings,
     control: NewtonControl,
 ) -> Result<(PoseEvaluation, NewtonRecord), PoseError> {
-    let mut problem = PoseProblem { input, compliance, warm_active: warm_active.to_vec(), contact_settings };
-    match newton::solve(&mut problem, start_mm, settings, control) {
+    solve_pose_profiled(input, compliance, start_mm, warm_active, contact_settings, settings, control, &mut PoseProfile::default())
+}
+
+/// [`solve_pose`], adding what it spent to `profile` (its wall time included).
+#[allow(clippy::too_many_arguments)]
+pub fn solve_pose_profiled(
+    input: &PoseInput,
+    compliance: &mut SurfaceCompliance,
+    start_mm: Vector3<f64>,
+    warm_active: &[usize],
+    contact_settings: &ContactSettings,
+    settings: &NewtonSettings,
+    control: NewtonControl,
+    profile: &mut PoseProfile,
+) -> Result<(PoseEvaluation, NewtonRecord), PoseError> {
+    let t0 = Instant::now();
+    let (blocks0, compliance_s0) = (compliance.blocks_built, compliance.solve_s);
+    let outcome = {
+        let mut problem = PoseProblem { input, compliance: &mut *compliance, warm_active: warm_active.to_vec(), contact_settings, profile: &mut *profile };
+        newton::solve(&mut problem, start_mm, settings, control)
+    };
+    let compliance_s = compliance.solve_s - compliance_s0;
+    profile.compliance_blocks += compliance.blocks_built - blocks0;
+    profile.compliance_s += compliance_s;
+    // Compliance is built inside contact solves: count it once, under compliance.
+    profile.contact_s -= compliance_s;
+    profile.wall_s += t0.elapsed().as_secs_f64();
+    match outcome {
         Ok(s) => Ok((s.evaluation.data, s.record)),
         Err(NewtonError::Cancelled) => Err(PoseError::Cancelled),
         Err(NewtonError::Problem(e)) => Err(e),
     }
 }
 
-/// Predictor for a pose without a neighbour: in a sphere-in-sphere joint the contact force
-/// passes through the head centre and the glenoid's centre of curvature C, so at
-/// equilibrium the head sits at c = C + (R_glenoid − R_head + δ)·F̂, F̂ the direction of the
-/// muscle + load resultant on the humerus (towards the glenoid) and δ a small approach
-/// ([`SEATING_APPROACH_MM`]). Three fixed-point steps (the resultant depends weakly on c) put
-/// Newton close to the solution. Returns `start` if the pose cannot be evaluated there.
-pub fn seat_along_resultant(
-    input: &PoseInput,
-    compliance: &mut SurfaceCompliance,
-    start: Vector3<f64>,
-    contact_settings: &ContactSettings,
-) -> Vector3<f64> {
+/// The head seated rigidly along the resultant: c and the muscle + load resultant there.
+#[derive(Debug, Clone)]
+pub struct RigidSeat {
+    /// Head centre, scapula frame, mm.
+    pub head_centre_mm: Vector3<f64>,
+    /// Σ fᵢdᵢ + Σ W at that centre, scapula frame, N.
+    pub resultant_n: Vector3<f64>,
+    /// False when the resultant pulls the head out of the glenoid (F·n ≥ 0): the iteration
+    /// stopped there, at the last centre.
+    pub presses_in: bool,
+    /// Sharing QPs solved and their time, s.
+    pub sharing_qps: usize,
+    pub sharing_s: f64,
+}
+
+/// Predictor from the sharing alone (no contact solve): in a sphere-in-sphere joint the
+/// contact force passes through the head centre and the glenoid's centre of curvature C, so
+/// at equilibrium the head sits at
+///
+/// ```text
+/// c = C + (R_glenoid − R_head + δ)·F̂(c)
+/// ```
+///
+/// F̂ the direction of the muscle + load resultant on the humerus (towards the glenoid) and δ
+/// a small approach ([`SEATING_APPROACH_MM`]). [`SEAT_ITERATIONS`] fixed-point steps from
+/// `start`; the resultant is returned at the final centre (docs/MODEL.md §9, Predictor).
+pub fn rigid_seat(input: &PoseInput, start: Vector3<f64>) -> Result<RigidSeat, PoseError> {
     let glenoid_radius_mm = input.glenoid_radius_mm;
     let centre_of_curvature = input.frame.point_to_scapula(Vector3::new(0.0, 0.0, glenoid_radius_mm));
-    let mut c = start;
-    for _ in 0..3 {
-        let Ok(e) = evaluate_pose(input, compliance, c, &[], contact_settings) else { return start };
-        let f = e.muscle_and_load_resultant_n();
+    let mut seat = RigidSeat { head_centre_mm: start, resultant_n: Vector3::zeros(), presses_in: false, sharing_qps: 0, sharing_s: 0.0 };
+    let at = |seat: &mut RigidSeat| -> Result<(), PoseError> {
+        let side = muscle_side(input, seat.head_centre_mm)?;
+        seat.sharing_qps += 1;
+        seat.sharing_s += side.sharing_s;
+        seat.resultant_n = side.resultant_n();
         // The resultant must press the head into the glenoid (against its outward normal).
-        if f.norm() == 0.0 || f.dot(&input.frame.normal()) >= 0.0 {
-            return c;
+        seat.presses_in = seat.resultant_n.norm() > 0.0 && seat.resultant_n.dot(&input.frame.normal()) < 0.0;
+        Ok(())
+    };
+    at(&mut seat)?;
+    for _ in 0..SEAT_ITERATIONS {
+        if !seat.presses_in {
+            break;
         }
-        c = centre_of_curvature + f.normalize() * (glenoid_radius_mm - input.head_radius_mm + SEATING_APPROACH_MM);
+        seat.head_centre_mm =
+            centre_of_curvature + seat.resultant_n.normalize() * (glenoid_radius_mm - input.head_radius_mm + SEATING_APPROACH_MM);
+        at(&mut seat)?;
     }
-    c
+    Ok(seat)
+}
+
+/// Predictor for a pose without a neighbour: [`rigid_seat`]'s head centre, or `start` if the
+/// sharing fails there.
+pub fn seat_along_resultant(input: &PoseInput, start: Vector3<f64>) -> Vector3<f64> {
+    rigid_seat(input, start).map_or(start, |s| s.head_centre_mm)
+}
+
+/// The resultant at the rigid seat against the rim (glenoid axes, degrees).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RimCheck {
+    /// Angle of the resultant from the glenoid's inward normal −n, degrees (> 90 when it pulls
+    /// the head out).
+    pub angle_deg: f64,
+    /// The rim's polar angle θ_rim at the resultant's azimuth, degrees.
+    pub rim_deg: f64,
+    /// The resultant's azimuth in the glenoid plane (from anterior towards superior), degrees.
+    pub azimuth_deg: f64,
+    /// Shear over compression of the resultant in glenoid axes (tan of `angle_deg`).
+    pub shear_over_compression: f64,
+    /// Margin past the rim allowed for edge loading, degrees.
+    pub margin_deg: f64,
+}
+
+impl RimCheck {
+    /// True when the resultant points past the rim by more than the margin.
+    pub fn beyond_rim(&self) -> bool {
+        self.angle_deg > self.rim_deg + self.margin_deg
+    }
+}
+
+impl std::fmt::Display for RimCheck {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "muscles + loads at the rigidly seated head point {:.1}° from the glenoid normal (shear/compression {:.2}) at azimuth {:.0}°, where the rim allows {:.1}° (+ {:.1}° for edge loading): no equilibrium, the head would dislocate",
+            self.angle_deg, self.shear_over_compression, self.azimuth_deg, self.rim_deg, self.margin_deg
+        )
+    }
+}
+
+/// The resultant of [`rigid_seat`] against the rim cone of `cap` (docs/MODEL.md §8): a
+/// frictionless sphere in a spherical cavity feels nodal forces along the cavity's normals,
+/// so the contact resultant lies in the cone of surface normals within the rim, and a muscle
+/// + load resultant outside it (by more than `margin_deg`, what the elastic rim edge lets the
+/// force tilt past the rim normal) has no equilibrium near the seat.
+pub fn rim_check(input: &PoseInput, seat: &RigidSeat, cap: &CapGeometry, margin_deg: f64) -> RimCheck {
+    let g = input.frame.vector_to_glenoid(seat.resultant_n);
+    let (angle_deg, rim_deg) = cap.angle_and_rim_deg(g.into());
+    let shear = (g.x * g.x + g.y * g.y).sqrt();
+    RimCheck {
+        angle_deg,
+        rim_deg,
+        azimuth_deg: g.y.atan2(g.x).to_degrees(),
+        shear_over_compression: if -g.z > 0.0 { shear / -g.z } else { f64::INFINITY },
+        margin_deg,
+    }
 }

@@ -25,10 +25,12 @@ use crate::scenario::LoadedScenario;
 use crate::sharing::settings::{EmgOutsideRange, SharingMethod, SharingSettings};
 use crate::sharing::SharingError;
 use crate::solve::newton::Retry;
-use crate::solve::pose::{seat_along_resultant, solve_pose, unsolved_record, PoseError, PoseInput, PoseSharing};
+use crate::scenario::Predictor;
+use crate::solve::pose::{rigid_seat, rim_check, LARGE_STEP_MM, solve_pose_profiled, unsolved_record, PoseError, PoseInput, PoseProfile, PoseSharing};
 use crate::solve::{NewtonControl, NewtonRecord, NewtonSettings};
 
-use super::{contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
+use super::profile::SweepProfile;
+use super::{cap_geometry, contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
 
 /// Fraction of body mass in the whole arm (Winter 2005; `reference/arm_inertia.csv`).
 pub const ARM_MASS_FRACTION: f64 = 0.050;
@@ -44,6 +46,31 @@ pub enum PoseStatus {
     Infeasible,
     /// The contact or the sharing solver failed for another reason (message given).
     Failed,
+    /// The muscle + load resultant at the rigidly seated head points past the rim (the
+    /// fail-fast check, `solver.fail_fast`): no equilibrium near, no Newton iteration run.
+    BeyondRim,
+}
+
+impl PoseStatus {
+    /// The status as written in the result files.
+    pub fn name(self) -> &'static str {
+        match self {
+            PoseStatus::Converged => "converged",
+            PoseStatus::NotConverged => "not_converged",
+            PoseStatus::Infeasible => "infeasible",
+            PoseStatus::Failed => "failed",
+            PoseStatus::BeyondRim => "beyond_rim",
+        }
+    }
+}
+
+/// The resultant at the rigid seat against the rim, as reported per pose (degrees).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct RimResult {
+    /// Angle of the muscle + load resultant from the glenoid's inward normal.
+    pub angle_deg: f64,
+    /// The rim's angle at the resultant's azimuth.
+    pub rim_deg: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -78,6 +105,11 @@ pub struct PoseResult {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub message: Option<String>,
     pub record: NewtonRecord,
+    /// Where the pose's time went.
+    pub profile: PoseProfile,
+    /// The fail-fast rim check at the rigid seat, when it ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rim_check: Option<RimResult>,
     /// Head centre, scapula frame, mm.
     pub head_centre_mm: [f64; 3],
     /// Head translation from its seated position, glenoid frame: [AP, SI, normal], mm.
@@ -117,6 +149,8 @@ pub struct AbductionResult {
     pub sweep_s: f64,
     pub compliance_solves: usize,
     pub total_s: f64,
+    /// Where the time went, per phase.
+    pub profile: SweepProfile,
 }
 
 impl AbductionResult {
@@ -226,6 +260,9 @@ pub fn run_abduction_on(
         // The first pose starts from the seated head pressed 0.02 mm into the glenoid.
         let mut start = seated - setup.frame.normal() * 0.02;
         let mut warm: Vec<usize> = Vec::new();
+        // (elevation, head centre) of the last two poses, if they converged one after the other.
+        let mut converged_before: Option<(f64, Vector3<f64>)> = None;
+        let mut converged_last: Option<(f64, Vector3<f64>)> = None;
         for pose in &setup.poses {
             if control.cancelled() {
                 return Err(StudyError::Cancelled);
@@ -239,6 +276,8 @@ pub fn run_abduction_on(
                     PoseSharing::Emg { algorithm, targets: table.targets(&unit_names, angle), untracked: setup.sharing.emg.untracked }
                 }
             };
+            // The rim check needs the rim as an ellipse on the cavity sphere: generated implants only.
+            let rim = (s.solver.fail_fast && loaded.mesh_path().is_none()).then(|| (cap_geometry(loaded), s.solver.fail_fast_margin_deg));
             let input = PoseInput {
                 units: &setup.units,
                 pose,
@@ -249,12 +288,57 @@ pub fn run_abduction_on(
                 hand_load_n: setup.kinematics.hand_load_n,
                 sharing: &sharing,
                 stability_cone_deg: setup.sharing.stability_cone_deg,
+                rim_check: rim,
             };
-            if warm.is_empty() {
-                start = seat_along_resultant(&input, &mut compliance, start, &contact_settings);
+            let t_pose = Instant::now();
+            let mut profile = PoseProfile::default();
+            // The head seated rigidly along the resultant (sharing only): the start of a pose
+            // without a converged neighbour (or of every pose with `predictor = "rigid_seat"`),
+            // and where the rim check looks. A sharing that fails here is left to the solve.
+            let needs_seat = warm.is_empty()
+                || input.rim_check.is_some()
+                || matches!(s.solver.predictor, Predictor::RigidSeat | Predictor::Auto);
+            let seat = if needs_seat { rigid_seat(&input, start).ok() } else { None };
+            let mut pose_start = start;
+            if let Some(seat) = &seat {
+                profile.sharing_qps += seat.sharing_qps;
+                profile.sharing_s += seat.sharing_s;
+                if warm.is_empty() {
+                    start = seat.head_centre_mm;
+                }
+                let large_step = (seat.head_centre_mm - start).norm() > LARGE_STEP_MM;
+                if warm.is_empty()
+                    || s.solver.predictor == Predictor::RigidSeat
+                    || (s.solver.predictor == Predictor::Auto && large_step)
+                {
+                    pose_start = seat.head_centre_mm;
+                }
+            }
+            // Linear extrapolation in elevation: c = c₁ + (c₁ − c₀)(θ − θ₁)/(θ₁ − θ₀).
+            if let (Predictor::Extrapolated, false, Some((e0, c0)), Some((e1, c1))) =
+                (s.solver.predictor, warm.is_empty(), converged_before, converged_last)
+            {
+                pose_start = c1 + (c1 - c0) * ((pose.elevation_deg - e1) / (e1 - e0));
+            }
+            let check = match (&seat, &input.rim_check) {
+                (Some(seat), Some((cap, margin_deg))) => Some(rim_check(&input, seat, cap, *margin_deg)),
+                _ => None,
+            };
+            let rim_result = check.map(|c| RimResult { angle_deg: c.angle_deg, rim_deg: c.rim_deg });
+            if let Some(check) = check.filter(|c| c.beyond_rim()) {
+                profile.wall_s = t_pose.elapsed().as_secs_f64();
+                let mut result = failed_pose(method.name(), pose, PoseStatus::BeyondRim, check.to_string(), &setup.frame, start, head_radius_mm);
+                result.profile = profile;
+                result.rim_check = rim_result;
+                poses.push(result);
+                control.pose_done();
+                (converged_before, converged_last) = (None, None);
+                continue;
             }
             let solve_control = NewtonControl { cancel: control.cancel, retry: Retry::OnceFromRestart };
-            let outcome = solve_pose(&input, &mut compliance, start, &warm, &contact_settings, &newton, solve_control);
+            let outcome =
+                solve_pose_profiled(&input, &mut compliance, pose_start, &warm, &contact_settings, &newton, solve_control, &mut profile);
+            profile.wall_s = t_pose.elapsed().as_secs_f64();
             if matches!(outcome, Err(PoseError::Cancelled)) {
                 return Err(StudyError::Cancelled);
             }
@@ -264,6 +348,10 @@ pub fn run_abduction_on(
                     if record.converged {
                         start = eval.head_centre_mm;
                         warm = eval.contact.active.clone();
+                        converged_before = converged_last;
+                        converged_last = Some((pose.elevation_deg, eval.head_centre_mm));
+                    } else {
+                        (converged_before, converged_last) = (None, None);
                     }
                     let contact = contact_summary(&prepared.surface, &eval.contact);
                     let node_force = super::node_forces(&prepared.surface, &eval.contact);
@@ -293,6 +381,8 @@ pub fn run_abduction_on(
                         status,
                         message,
                         record,
+                        profile,
+                        rim_check: rim_result,
                         head_centre_mm: eval.head_centre_mm.into(),
                         head_translation_mm: setup.frame.head_translation_mm(eval.head_centre_mm, head_radius_mm).into(),
                         contact_force_n: eval.contact_force_on_head_n.into(),
@@ -323,11 +413,15 @@ pub fn run_abduction_on(
                     }
                 }
                 Err(e) => {
+                    (converged_before, converged_last) = (None, None);
                     let status = match &e {
                         PoseError::Sharing(SharingError::Infeasible { .. }) => PoseStatus::Infeasible,
                         _ => PoseStatus::Failed,
                     };
-                    failed_pose(method.name(), pose, status, e.to_string(), &setup.frame, start, head_radius_mm)
+                    let mut result = failed_pose(method.name(), pose, status, e.to_string(), &setup.frame, start, head_radius_mm);
+                    result.profile = profile;
+                    result.rim_check = rim_result;
+                    result
                 }
             };
             if *method == SharingMethod::Emg && emg_units.is_empty() {
@@ -341,6 +435,7 @@ pub fn run_abduction_on(
     times.compliance_s = compliance.solve_s;
     times.newton_s = sweep_s - compliance.solve_s;
     let compliance_solves = compliance.solves;
+    let profile = SweepProfile::new(&poses, &prepared.times, sweep_s);
     Ok(AbductionResult {
         poses,
         methods: setup.sharing.methods.iter().map(|m| m.name()).collect(),
@@ -353,6 +448,7 @@ pub fn run_abduction_on(
         sweep_s,
         compliance_solves,
         total_s: t_start.elapsed().as_secs_f64() + prepared.times.mesh_s + prepared.times.assembly_s + prepared.times.factorisation_s,
+        profile,
     })
 }
 
@@ -373,6 +469,8 @@ fn failed_pose(
         status,
         message: Some(message),
         record: unsolved_record(),
+        profile: PoseProfile::default(),
+        rim_check: None,
         head_centre_mm: last_centre.into(),
         head_translation_mm: frame.head_translation_mm(last_centre, head_radius_mm).into(),
         contact_force_n: [f64::NAN; 3],

@@ -7,6 +7,7 @@
 use serde::{Deserialize, Deserializer, Serialize};
 
 use super::abduction::{AbductionResult, PoseResult, PoseStatus};
+use super::profile::{StudyProfile, SweepProfile};
 
 /// A summary number that may be missing (no converged pose): written as `null`, read back as NaN.
 fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
@@ -28,6 +29,9 @@ pub struct MethodSummary {
     pub not_converged: usize,
     pub infeasible: usize,
     pub failed: usize,
+    /// Poses stopped by the rim check (no equilibrium near, no Newton iteration).
+    #[serde(default)]
+    pub beyond_rim: usize,
     #[serde(deserialize_with = "nan_if_null")]
     pub peak_joint_force_n: f64,
     #[serde(deserialize_with = "nan_if_null")]
@@ -98,6 +102,7 @@ pub fn method_summaries(result: &AbductionResult) -> Vec<MethodSummary> {
                 not_converged: count(PoseStatus::NotConverged),
                 infeasible: count(PoseStatus::Infeasible),
                 failed: count(PoseStatus::Failed),
+                beyond_rim: count(PoseStatus::BeyondRim),
                 peak_joint_force_n: peak_force,
                 peak_joint_force_bw: peak_force / result.body_weight_n,
                 peak_joint_force_elevation_deg: peak_force_at,
@@ -142,6 +147,9 @@ pub struct VariantRecord {
     pub methods: Vec<MethodSummary>,
     /// Wall time of the variant, s (a timing field: differs between runs).
     pub wall_s: f64,
+    /// Where the variant's time went (absent for a failed variant).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile: Option<SweepProfile>,
 }
 
 /// `study.json`: what a (sharded or whole) study run holds.
@@ -165,6 +173,9 @@ pub struct StudyManifest {
     pub report: bool,
     /// The records of the variants this run holds, by index.
     pub variants: Vec<VariantRecord>,
+    /// The variants' profiles summed (written with `study.json` from `variants`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile: Option<StudyProfile>,
 }
 
 impl MethodSummary {
@@ -183,6 +194,11 @@ impl StudyManifest {
     /// How many of the variants held here ended with `status`.
     pub fn count(&self, status: VariantStatus) -> usize {
         self.variants.iter().filter(|v| v.status == status).count()
+    }
+
+    /// The profiles of the variants held here, summed.
+    pub fn study_profile(&self) -> StudyProfile {
+        StudyProfile::new(self.variants.iter().filter_map(|v| v.profile.as_ref().map(|p| (format!("{} ({})", v.id, v.label), p))))
     }
 }
 

@@ -1,0 +1,94 @@
+//! Cost per pose (issue 12 part 4, issue 8 part 5): three workloads against the default
+//! study, each measured in the same run, every sample from scratch (meshes generated and
+//! factorised, compliance built, nothing reused), `--jobs 1`, no figures:
+//!
+//! - `default_study`: scenarios/tsa_abduction.toml (151 poses × 2 methods), the baseline;
+//! - `study_24_variants_10deg`: glenoid radius 27, 29, 31, 33 mm × version −10°, 0°, +10° ×
+//!   intact or torn supraspinatus, the stress method, elevation 0–150° in 10° steps (issue
+//!   12's target: at most 3× `default_study`);
+//! - `half_failing`: the default scenario in the frontal plane (plane of elevation 0°) with a
+//!   19.6 N hand load, 0–120° in 10° steps, where many poses have no equilibrium (issue 8:
+//!   no pose more than ten times the median converged pose).
+//!
+//! The default study against one factorisation of its mesh is `benches/abduction.rs`.
+//! Figures to read: the ratios of each workload's time to `default_study`.
+//! Run: `cargo bench --bench cost_per_pose` (several minutes a sample on a 2-core machine).
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use glenosim::parametric::{run_study, StudyControl, StudyPlan};
+use glenosim::scenario::LoadedScenario;
+use glenosim::study::abduction::run_abduction_study;
+
+const OUTPUT: &str = "[output]\nfigures = false\nreport = false\n";
+
+const STUDY_24: &str = r#"
+[kinematics]
+elevation_deg = { from = 0.0, to = 150.0, step = 10.0 }
+[sharing]
+methods = ["stress"]
+stability_cone_deg = 25.0
+[study]
+vary."implant.glenoid_radius_mm" = [27.0, 29.0, 31.0, 33.0]
+vary."implant.version_deg" = [-10.0, 0.0, 10.0]
+vary."muscles.remove" = [[], ["supraspinatus"]]
+"#;
+
+/// The default scenario's text with `edit` applied to its lines and the data path made absolute.
+fn default_scenario(edit: impl Fn(&str) -> String) -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenarios/tsa_abduction.toml")).unwrap();
+    let data = root.join("data").display().to_string();
+    text.lines().map(|l| edit(&l.replace("\"../data", &format!("\"{data}")))).collect::<Vec<_>>().join("\n")
+}
+
+fn benches(c: &mut Criterion) {
+    let root = std::env::temp_dir().join(format!("glenosim-bench-cost-{}", std::process::id()));
+    std::fs::create_dir_all(&root).unwrap();
+    let default = LoadedScenario::from_str(&format!("{}\n{OUTPUT}", default_scenario(str::to_string)), &root.join("default.toml")).unwrap();
+    let failing_text = default_scenario(|l| match l {
+        l if l.starts_with("elevation_deg") => "elevation_deg = { from = 0.0, to = 120.0, step = 10.0 }\nplane_of_elevation_deg = 0.0\nhand_load_n = 19.6".to_string(),
+        l => l.to_string(),
+    });
+    let failing = LoadedScenario::from_str(&format!("{failing_text}\n{OUTPUT}"), &root.join("failing.toml")).unwrap();
+    let study = LoadedScenario::from_str(&format!("{STUDY_24}{OUTPUT}"), &root.join("study_24.toml")).unwrap();
+    let plan = StudyPlan::new(&study).unwrap();
+    assert_eq!(plan.variants.len(), 24);
+    let all = plan.shard(None);
+    let cancel = AtomicBool::new(false);
+    let (on_pose, on_variant) = (|| {}, |_: &glenosim::output::study::VariantRecord, _: bool| {});
+
+    let mut group = c.benchmark_group("cost_per_pose");
+    group.sample_size(10);
+    group.bench_function("default_study", |b| b.iter(|| run_abduction_study(&default, Default::default()).unwrap()));
+    group.bench_function("half_failing", |b| b.iter(|| run_abduction_study(&failing, Default::default()).unwrap()));
+    let mut sample = 0;
+    group.bench_function("study_24_variants_10deg", |b| {
+        b.iter_batched(
+            || {
+                sample += 1;
+                let out = root.join(format!("run{sample}"));
+                let _ = std::fs::remove_dir_all(&out);
+                out
+            },
+            |out| {
+                let control = StudyControl { jobs: 1, cancel: &cancel, on_pose: &on_pose, on_variant: &on_variant };
+                let outcome = run_study(&plan, &all, &out, control).unwrap();
+                assert_eq!(outcome.records.len(), 24);
+                let _ = std::fs::remove_dir_all(&out);
+            },
+            BatchSize::PerIteration,
+        )
+    });
+    group.finish();
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+criterion_group! {
+    name = cost_per_pose;
+    config = Criterion::default().without_plots();
+    targets = benches
+}
+criterion_main!(cost_per_pose);

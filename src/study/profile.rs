@@ -1,0 +1,197 @@
+//! Where a sweep's time went: the per-pose profiles ([`PoseProfile`]) summed per phase, with
+//! the implant's preparation, so that a user sees why a study is slow (README, "Reading the
+//! profile"). Every time is wall time in seconds on the thread that ran the sweep; the
+//! phases are disjoint, and `other_s` is what the sweep spent outside them (muscle paths,
+//! assembly, the record of each pose).
+
+use serde::{Deserialize, Serialize};
+
+use super::abduction::{PoseResult, PoseStatus};
+use super::PhaseTimes;
+use crate::solve::pose::PoseProfile;
+
+/// The profile of one abduction sweep (all methods): `summary.json` → `profile`, and each
+/// variant's `variant.json` in a study.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SweepProfile {
+    /// Mesh generation, assembly and sparse Cholesky of the implant, s (shared by the
+    /// variants of a study that use the same mesh: each reports the whole).
+    pub mesh_s: f64,
+    pub assembly_s: f64,
+    pub factorisation_s: f64,
+    /// The sweep's wall time, s.
+    pub sweep_s: f64,
+    pub poses: usize,
+    pub converged: usize,
+    /// Poses stopped by the rim check before any Newton iteration.
+    pub beyond_rim: usize,
+    /// Sum over poses of each phase (see [`PoseProfile`]).
+    pub totals: PoseProfile,
+    /// Newton iterations and line-search halvings over all poses.
+    pub newton_iterations: usize,
+    pub line_search_cuts: usize,
+    /// Poses that converged only on the retry from the restart.
+    pub restarted: usize,
+    /// sweep_s minus the phases of `totals`, s.
+    pub other_s: f64,
+    /// Median and largest wall time of a converged pose, largest of any pose, s.
+    pub median_converged_pose_s: f64,
+    pub max_converged_pose_s: f64,
+    pub max_pose_s: f64,
+    /// The slowest pose: "method elevation° (status)".
+    pub slowest_pose: String,
+}
+
+impl SweepProfile {
+    /// The profile of `poses`, solved in `sweep_s` on an implant prepared in `times`.
+    pub fn new(poses: &[PoseResult], times: &PhaseTimes, sweep_s: f64) -> Self {
+        let mut totals = PoseProfile::default();
+        for p in poses {
+            let q = &p.profile;
+            totals.wall_s += q.wall_s;
+            totals.evaluations += q.evaluations;
+            totals.sharing_qps += q.sharing_qps;
+            totals.sharing_s += q.sharing_s;
+            totals.contact_solves += q.contact_solves;
+            totals.contact_s += q.contact_s;
+            totals.compliance_blocks += q.compliance_blocks;
+            totals.compliance_s += q.compliance_s;
+        }
+        let mut converged_s: Vec<f64> =
+            poses.iter().filter(|p| p.status == PoseStatus::Converged).map(|p| p.profile.wall_s).collect();
+        converged_s.sort_by(f64::total_cmp);
+        let slowest = poses.iter().max_by(|a, b| a.profile.wall_s.total_cmp(&b.profile.wall_s));
+        Self {
+            mesh_s: times.mesh_s,
+            assembly_s: times.assembly_s,
+            factorisation_s: times.factorisation_s,
+            sweep_s,
+            poses: poses.len(),
+            converged: converged_s.len(),
+            beyond_rim: poses.iter().filter(|p| p.status == PoseStatus::BeyondRim).count(),
+            totals,
+            newton_iterations: poses.iter().map(|p| p.record.iterations).sum(),
+            line_search_cuts: poses.iter().map(|p| p.record.line_search_cuts).sum(),
+            restarted: poses.iter().filter(|p| p.record.restarted).count(),
+            other_s: sweep_s - totals.sharing_s - totals.contact_s - totals.compliance_s,
+            median_converged_pose_s: median(&converged_s),
+            max_converged_pose_s: converged_s.last().copied().unwrap_or(f64::NAN),
+            max_pose_s: slowest.map_or(f64::NAN, |p| p.profile.wall_s),
+            slowest_pose: slowest
+                .map(|p| format!("{} {}° ({})", p.method, p.elevation_deg, p.status.name()))
+                .unwrap_or_default(),
+        }
+    }
+
+    /// A one-line summary of where the time went (report, command line).
+    pub fn describe(&self) -> String {
+        let t = &self.totals;
+        format!(
+            "sweep {:.1} s over {} poses: compliance {:.1} s ({} blocks), contact LCPs {:.1} s ({} solves), sharing QPs {:.1} s ({}), other {:.1} s; {} Newton iterations, {} line-search cuts; median converged pose {:.0} ms, slowest {:.0} ms ({}); factorisation {:.1} s",
+            self.sweep_s,
+            self.poses,
+            t.compliance_s,
+            t.compliance_blocks,
+            t.contact_s,
+            t.contact_solves,
+            t.sharing_s,
+            t.sharing_qps,
+            self.other_s,
+            self.newton_iterations,
+            self.line_search_cuts,
+            1e3 * self.median_converged_pose_s,
+            1e3 * self.max_pose_s,
+            self.slowest_pose,
+            self.factorisation_s
+        )
+    }
+}
+
+/// The middle value of sorted `v` (mean of the two middle ones), NaN if empty.
+fn median(v: &[f64]) -> f64 {
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// The profile of a parametric study (`study.json` → `profile`): the variants' sweep
+/// profiles summed, and where the slowest variant and pose were. Each variant's sweep ran on
+/// one thread, so with `--jobs N` the sums exceed the study's wall time up to N-fold.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StudyProfile {
+    /// Variants with a profile (failed variants have none).
+    pub variants: usize,
+    pub poses: usize,
+    pub converged: usize,
+    pub beyond_rim: usize,
+    /// Σ sweep_s and its phases over the variants, s.
+    pub sweep_s: f64,
+    pub totals: PoseProfile,
+    pub other_s: f64,
+    pub newton_iterations: usize,
+    pub line_search_cuts: usize,
+    /// "id (label): sweep s" of the slowest variant, and its slowest pose.
+    pub slowest_variant: String,
+    pub slowest_pose: String,
+}
+
+impl StudyProfile {
+    /// The sum of `profiles`, each with its variant's "id (label)".
+    pub fn new<'a>(profiles: impl IntoIterator<Item = (String, &'a SweepProfile)>) -> Self {
+        let mut s = StudyProfile::default();
+        let mut slowest: Option<(String, &SweepProfile)> = None;
+        for (name, p) in profiles {
+            s.variants += 1;
+            s.poses += p.poses;
+            s.converged += p.converged;
+            s.beyond_rim += p.beyond_rim;
+            s.sweep_s += p.sweep_s;
+            s.other_s += p.other_s;
+            s.newton_iterations += p.newton_iterations;
+            s.line_search_cuts += p.line_search_cuts;
+            let (t, q) = (&mut s.totals, &p.totals);
+            t.wall_s += q.wall_s;
+            t.evaluations += q.evaluations;
+            t.sharing_qps += q.sharing_qps;
+            t.sharing_s += q.sharing_s;
+            t.contact_solves += q.contact_solves;
+            t.contact_s += q.contact_s;
+            t.compliance_blocks += q.compliance_blocks;
+            t.compliance_s += q.compliance_s;
+            if slowest.as_ref().is_none_or(|(_, b)| p.sweep_s > b.sweep_s) {
+                slowest = Some((name, p));
+            }
+        }
+        if let Some((name, p)) = slowest {
+            s.slowest_variant = format!("{name}: sweep {:.1} s", p.sweep_s);
+            s.slowest_pose = format!("{name}: {} in {:.2} s", p.slowest_pose, p.max_pose_s);
+        }
+        s
+    }
+
+    /// A one-line summary (study report).
+    pub fn describe(&self) -> String {
+        let t = &self.totals;
+        format!(
+            "{} variants, {} poses ({} converged, {} beyond the rim), sweeps {:.1} s in all: compliance {:.1} s ({} blocks), contact LCPs {:.1} s ({} solves), sharing QPs {:.1} s ({}), other {:.1} s; {} Newton iterations, {} line-search cuts; slowest variant {}; slowest pose {}",
+            self.variants,
+            self.poses,
+            self.converged,
+            self.beyond_rim,
+            self.sweep_s,
+            t.compliance_s,
+            t.compliance_blocks,
+            t.contact_s,
+            t.contact_solves,
+            t.sharing_s,
+            t.sharing_qps,
+            self.other_s,
+            self.newton_iterations,
+            self.line_search_cuts,
+            self.slowest_variant,
+            self.slowest_pose
+        )
+    }
+}
