@@ -258,7 +258,7 @@ fn default_study_converges_and_every_pose_balances() {
 
 /// Fail fast (issue 8 part 5, docs/MODEL.md §9): on a rim 10 mm across (θ_rim = asin(5/30) =
 /// 9.59° all round), the 25° stability cone holds the stress method's resultant at up to 25°
-/// from the normal, beyond the rim by more than the default 5° margin: the pose is stopped
+/// from the normal, beyond the rim by more than the default 1° margin: the pose is stopped
 /// at the rigid seat, after the sharing alone (SEAT_ITERATIONS + 1 QPs, no contact solve and
 /// no Newton iteration), with both angles in its message. The same pose on the default 30 mm
 /// rim (θ_rim = 30°) passes the check and converges.

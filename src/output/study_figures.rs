@@ -334,6 +334,7 @@ pub(crate) mod test_data {
             not_converged: 0,
             infeasible: 0,
             failed: 0,
+            beyond_rim: 0,
             peak_joint_force_n: 520.0 + 6.0 * r + 25.0 * e + if removed { 60.0 } else { 0.0 },
             peak_joint_force_bw: (520.0 + 6.0 * r + 25.0 * e + if removed { 60.0 } else { 0.0 }) / 735.0,
             peak_joint_force_elevation_deg: 90.0 + if removed { 30.0 } else { 0.0 },

@@ -213,9 +213,12 @@ const POSE_FALLBACK_STEP_MM: f64 = 0.02;
 /// Approach of the seated head in the predictor, mm: a light contact, a few contact nodes.
 const SEATING_APPROACH_MM: f64 = 0.02;
 
-/// Margin past the rim's angle allowed by the fail-fast check, degrees: measured on the
-/// default implant (README, Fail fast): converged poses reach at most TBD° past the rim.
-pub const DEFAULT_RIM_MARGIN_DEG: f64 = 5.0;
+/// Margin past the rim's angle allowed by the fail-fast check, degrees. Measured (README,
+/// "Where the time goes"): on the default implant (rim 30°) no converged pose had its
+/// resultant beyond 25.7°, with or without the stability cone, and the angle at the rigid
+/// seat matched the converged one within 0.25°; poses at 30.8° and 31.8° did not converge.
+/// One degree covers four times the seat's error and what the elastic rim edge adds.
+pub const DEFAULT_RIM_MARGIN_DEG: f64 = 1.0;
 
 /// A step between poses is large when the rigid seat of the new pose is farther than this
 /// from the previous pose's head centre, mm: the `auto` predictor then starts from the seat.
