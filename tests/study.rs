@@ -110,12 +110,15 @@ fn three_shards_merged_give_the_unsharded_study() {
     for file in ["study.csv", "study_summary.csv"] {
         assert_eq!(read(&merged.join(file)), read(&whole.join(file)), "{file} differs");
     }
-    // study.json: equal but for the variants' wall times.
+    // study.json: equal but for the variants' wall times and profiles (timings, and compliance
+    // blocks counted where each shard built them).
     let strip = |p: &Path| {
         let mut v: serde_json::Value = serde_json::from_str(&read(p)).unwrap();
         for r in v["variants"].as_array_mut().unwrap() {
             r["wall_s"] = serde_json::Value::Null;
+            r["profile"] = serde_json::Value::Null;
         }
+        v["profile"] = serde_json::Value::Null;
         v
     };
     assert_eq!(strip(&merged.join("study.json")), strip(&whole.join("study.json")));

@@ -261,8 +261,7 @@ pub struct SolverSpec {
     /// [`crate::solve::pose::DEFAULT_RIM_MARGIN_DEG`].
     pub fail_fast_margin_deg: f64,
     /// Start of each abduction pose's Newton solve, always with the last converged contact set:
-    /// `previous` (the last converged pose's head centre), `extrapolated` (linear in elevation
-    /// from the two last poses when both converged, else `previous`), `rigid_seat` (the head
+    /// `previous` (the last converged pose's head centre), `rigid_seat` (the head
     /// seated along the resultant from the sharing alone) or `auto` (`previous`, unless the
     /// rigid seat is more than [`crate::solve::pose::LARGE_STEP_MM`] from it: then the seat).
     /// Default `auto`.
@@ -275,7 +274,6 @@ pub struct SolverSpec {
 pub enum Predictor {
     Auto,
     Previous,
-    Extrapolated,
     RigidSeat,
 }
 

@@ -1,6 +1,8 @@
 //! The abduction study: the arm swept through its elevation angles, each force-sharing
 //! method over the same poses, every pose solved by `solve::pose` from its neighbour's
-//! solution (continuation), retried once from the seating predictor if it does not converge
+//! solution (continuation; from the rigid seat instead when the step is large, `[solver]
+//! predictor`), after the fail-fast rim check at the rigid seat (`[solver] fail_fast`,
+//! docs/MODEL.md §9), retried once from the seating predictor if it does not converge
 //! (the driver's `Retry::OnceFromRestart`). Owns input checks that must pass before any solve (rhythm range,
 //! muscle names, EMG columns and coverage), the sweep loop, the status of each pose and the
 //! per-pose quantities reported.
@@ -260,9 +262,6 @@ pub fn run_abduction_on(
         // The first pose starts from the seated head pressed 0.02 mm into the glenoid.
         let mut start = seated - setup.frame.normal() * 0.02;
         let mut warm: Vec<usize> = Vec::new();
-        // (elevation, head centre) of the last two poses, if they converged one after the other.
-        let mut converged_before: Option<(f64, Vector3<f64>)> = None;
-        let mut converged_last: Option<(f64, Vector3<f64>)> = None;
         for pose in &setup.poses {
             if control.cancelled() {
                 return Err(StudyError::Cancelled);
@@ -314,12 +313,6 @@ pub fn run_abduction_on(
                     pose_start = seat.head_centre_mm;
                 }
             }
-            // Linear extrapolation in elevation: c = c₁ + (c₁ − c₀)(θ − θ₁)/(θ₁ − θ₀).
-            if let (Predictor::Extrapolated, false, Some((e0, c0)), Some((e1, c1))) =
-                (s.solver.predictor, warm.is_empty(), converged_before, converged_last)
-            {
-                pose_start = c1 + (c1 - c0) * ((pose.elevation_deg - e1) / (e1 - e0));
-            }
             let check = match (&seat, &input.rim_check) {
                 (Some(seat), Some((cap, margin_deg))) => Some(rim_check(&input, seat, cap, *margin_deg)),
                 _ => None,
@@ -332,7 +325,6 @@ pub fn run_abduction_on(
                 result.rim_check = rim_result;
                 poses.push(result);
                 control.pose_done();
-                (converged_before, converged_last) = (None, None);
                 continue;
             }
             let solve_control = NewtonControl { cancel: control.cancel, retry: Retry::OnceFromRestart };
@@ -348,10 +340,6 @@ pub fn run_abduction_on(
                     if record.converged {
                         start = eval.head_centre_mm;
                         warm = eval.contact.active.clone();
-                        converged_before = converged_last;
-                        converged_last = Some((pose.elevation_deg, eval.head_centre_mm));
-                    } else {
-                        (converged_before, converged_last) = (None, None);
                     }
                     let contact = contact_summary(&prepared.surface, &eval.contact);
                     let node_force = super::node_forces(&prepared.surface, &eval.contact);
@@ -413,7 +401,6 @@ pub fn run_abduction_on(
                     }
                 }
                 Err(e) => {
-                    (converged_before, converged_last) = (None, None);
                     let status = match &e {
                         PoseError::Sharing(SharingError::Infeasible { .. }) => PoseStatus::Infeasible,
                         _ => PoseStatus::Failed,
