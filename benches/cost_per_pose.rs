@@ -58,7 +58,7 @@ fn benches(c: &mut Criterion) {
     assert_eq!(plan.variants.len(), 24);
     let all = plan.shard(None);
     let cancel = AtomicBool::new(false);
-    let (on_pose, on_variant) = (|| {}, |_: &glenosim::output::study::VariantRecord, _: bool| {});
+    let (on_pose, on_variant) = (|| {}, |_: &glenosim::study::records::VariantRecord, _: bool| {});
 
     let mut group = c.benchmark_group("cost_per_pose");
     group.sample_size(10);
