@@ -65,6 +65,7 @@ fn check_pose_tangent(text: &str, emg: bool) -> TangentCheck {
             sharing: &sharing,
             stability: s.stability,
             co_contraction: if emg { &s.co_contraction_emg } else { &s.co_contraction },
+            rim_check: None,
         };
         // A head pressed 0.05 mm into the glenoid and shifted: in contact, not in equilibrium.
         let c = s.frame.point_to_scapula(Vector3::new(0.2, 0.3, 24.0 - 0.05));
@@ -233,6 +234,7 @@ fn emg_fed_the_stress_activations_returns_the_stress_solution() {
             sharing: &emg,
             stability: s.stability,
             co_contraction: &s.co_contraction_emg,
+            rim_check: None,
         };
         let (em, rec) = solve_pose(&input, &mut compliance, Vector3::from(st.head_centre_mm), &[], &settings, &newton, Default::default()).unwrap();
         assert!(rec.converged, "{}°: {rec:?}", st.elevation_deg);
@@ -354,6 +356,11 @@ fn without_a_stability_limit_every_pose_is_held_by_the_rim_or_reported_against_i
                 assert!(m.contains("shear/compression") && m.contains("the rim allows"), "{}°: {m}", p.elevation_deg);
                 assert!(p.joint_force_angle_deg.is_finite() && p.allowed_angle_deg.is_finite(), "{}°", p.elevation_deg);
             }
+            // stopped at the rigid seat by the fail-fast rim check: the message names both angles
+            PoseStatus::BeyondRim => {
+                let m = p.message.as_deref().unwrap_or("");
+                assert!(m.contains("shear/compression") && m.contains("the rim allows"), "{}°: {m}", p.elevation_deg);
+            }
             // no forces within their bounds at the head position reached: reported by the sharing
             _ => assert!(p.message.as_deref().unwrap_or("").contains("infeasible"), "{}°: {:?}", p.elevation_deg, p.message),
         }
@@ -378,4 +385,43 @@ fn minimum_activations_name_unknown_units_and_the_emg_table_applies_to_the_emg_m
     // the larger of the general value and the EMG table's
     assert_eq!(at(&s.co_contraction_emg, "subscapularis_middle"), 0.01);
     assert_eq!(at(&s.co_contraction, "deltoid_middle"), 0.01);
+}
+
+/// Fail fast (issue 8 part 5, docs/MODEL.md §9): on a rim 10 mm across (θ_rim = asin(5/30) =
+/// 9.59° all round), the 25° stability cone holds the stress method's resultant at up to 25°
+/// from the normal, beyond the rim by more than the default 1° margin: the pose is stopped
+/// at the rigid seat, after the sharing alone (SEAT_ITERATIONS + 1 QPs, no contact solve and
+/// no Newton iteration), with both angles in its message. The same pose on the default 30 mm
+/// rim (θ_rim = 30°) passes the check and converges.
+#[test]
+fn a_resultant_past_the_rim_is_rejected_at_the_seat_with_its_angles() {
+    use glenosim::solve::pose::{DEFAULT_RIM_MARGIN_DEG, SEAT_ITERATIONS};
+    let kinematics = "[kinematics]\nelevation_deg = { from = 30.0, to = 30.0, step = 1.0 }\n";
+    let narrow = scenario(&format!("{COARSE}{CONE}{kinematics}[implant]\nrim_si_mm = 10.0\nrim_ap_mm = 10.0\n"));
+    let (r, _) = run_abduction_study(&narrow, Default::default()).unwrap();
+    let p = &r.poses[0];
+    assert_eq!(p.status, PoseStatus::BeyondRim, "{:?}", p.message);
+    let check = p.rim_check.expect("the rim check ran");
+    // θ_rim = asin(r/R) with r = 5 mm, R = 30 mm; 1e-9: rounding of asin and of the
+    // ellipse radius at the resultant's azimuth (a circle: the same at every azimuth).
+    assert!((check.rim_deg - (5.0f64 / 30.0).asin().to_degrees()).abs() < 1e-9, "{check:?}");
+    // The 16-facet polygon inscribed in the 25° cone admits angles between its facet middles,
+    // atan(tan 25° · cos(π/16)) = 24.58°, and its vertices at 25°; the cone binds here, so the
+    // resultant lies on it (from 24.5°).
+    assert!(check.angle_deg > 24.5 && check.angle_deg < 25.0 + 1e-6, "{check:?}");
+    assert!(check.angle_deg > check.rim_deg + DEFAULT_RIM_MARGIN_DEG);
+    let message = p.message.as_deref().unwrap();
+    for angle in [check.angle_deg, check.rim_deg] {
+        assert!(message.contains(&format!("{angle:.1}°")), "{message}");
+    }
+    assert_eq!(p.profile.evaluations, 0, "no contact evaluation before the rejection");
+    assert_eq!(p.profile.sharing_qps, SEAT_ITERATIONS + 1);
+    assert_eq!(p.record.iterations, 0);
+
+    let default_rim = scenario(&format!("{COARSE}{CONE}{kinematics}"));
+    let (r, _) = run_abduction_study(&default_rim, Default::default()).unwrap();
+    let p = &r.poses[0];
+    assert_eq!(p.status, PoseStatus::Converged, "{:?}", p.message);
+    let check = p.rim_check.expect("the rim check ran");
+    assert!((check.rim_deg - 30.0).abs() < 1e-9 && check.angle_deg < check.rim_deg, "{check:?}");
 }

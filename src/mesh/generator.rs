@@ -116,6 +116,23 @@ impl CapGeometry {
             * dphi
     }
 
+    /// θ_rim(φ) = asin(r(φ)/R) (radians), r(φ) = (cos²φ/a² + sin²φ/b²)^(−1/2): the polar angle
+    /// seen from the centre of curvature C of the rim along azimuth φ (radians, from anterior
+    /// towards superior), which is also the angle from −z of the articular surface's normal
+    /// there (docs/MODEL.md §2). The one definition of the rim's angle in the program.
+    pub fn rim_polar_angle_rad(&self, azimuth_rad: f64) -> f64 {
+        rim_polar_angle_rad(self.glenoid_radius_mm, self.rim_ap_mm, self.rim_si_mm, azimuth_rad)
+    }
+
+    /// For a force F pressed onto the glenoid (glenoid axes, N): its angle from −z and the rim's
+    /// angle θ_rim at F's azimuth, both in degrees. A frictionless sphere in this cavity feels
+    /// nodal forces along the cavity's normals, all within the rim, so their resultant can
+    /// point past the rim only as far as the elastic rim edge lets it (docs/MODEL.md §8).
+    /// A force that does not press into the glenoid (F_z ≥ 0) is more than 90° from −z.
+    pub fn angle_and_rim_deg(&self, force_glenoid_n: [f64; 3]) -> (f64, f64) {
+        force_angle_and_rim_deg(self.glenoid_radius_mm, self.rim_ap_mm, self.rim_si_mm, force_glenoid_n)
+    }
+
     /// Exact volume of the layer: V = Ω ((R + t)³ − R³) / 3.
     pub fn exact_volume_mm3(&self) -> f64 {
         let r = self.glenoid_radius_mm;
@@ -351,6 +368,26 @@ fn too_many_nodes(contact_size_mm: f64, n_nodes: usize) -> MeshError {
     }
 }
 
+/// θ_rim(φ) = asin(r(φ)/R) (radians) of an elliptical rim whose (x, y) projection has extents
+/// `rim_ap_mm` × `rim_si_mm` on a cavity of radius R, r(φ) = (cos²φ/a² + sin²φ/b²)^(−1/2),
+/// a = rim_ap/2, b = rim_si/2, φ from anterior towards superior: the one formula of the rim's
+/// angle, used by the generator, the fail-fast rim check and the `implant` stability limit.
+pub fn rim_polar_angle_rad(glenoid_radius_mm: f64, rim_ap_mm: f64, rim_si_mm: f64, azimuth_rad: f64) -> f64 {
+    let (a, b) = (rim_ap_mm / 2.0, rim_si_mm / 2.0);
+    let (s, c) = azimuth_rad.sin_cos();
+    let r = 1.0 / ((c / a).powi(2) + (s / b).powi(2)).sqrt();
+    (r / glenoid_radius_mm).min(1.0).asin()
+}
+
+/// For a force F pressed onto the glenoid (glenoid axes, N): its angle from −z and the rim's
+/// angle θ_rim at F's azimuth ([`rim_polar_angle_rad`]), both in degrees. A force that does not
+/// press into the glenoid (F_z ≥ 0) is more than 90° from −z.
+pub fn force_angle_and_rim_deg(glenoid_radius_mm: f64, rim_ap_mm: f64, rim_si_mm: f64, force_glenoid_n: [f64; 3]) -> (f64, f64) {
+    let [x, y, z] = force_glenoid_n;
+    let shear = (x * x + y * y).sqrt();
+    (shear.atan2(-z).to_degrees(), rim_polar_angle_rad(glenoid_radius_mm, rim_ap_mm, rim_si_mm, y.atan2(x)).to_degrees())
+}
+
 /// The elliptical rim seen from C: its polar angle along each azimuth.
 struct RimShape {
     radius_mm: f64,
@@ -369,9 +406,7 @@ impl RimShape {
 
     /// θ_rim(φ) = asin(r(φ)/R), r(φ) the ellipse's radius along azimuth φ.
     fn polar_angle(&self, phi: f64) -> f64 {
-        let (s, c) = phi.sin_cos();
-        let r = 1.0 / ((c / self.semi_ap_mm).powi(2) + (s / self.semi_si_mm).powi(2)).sqrt();
-        (r / self.radius_mm).min(1.0).asin()
+        rim_polar_angle_rad(self.radius_mm, 2.0 * self.semi_ap_mm, 2.0 * self.semi_si_mm, phi)
     }
 
     fn max_polar_angle(&self) -> f64 {
@@ -632,6 +667,22 @@ fn zip_rings(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rim_angle_follows_the_ellipse_and_force_angles_are_measured_from_the_inward_normal() {
+        // An elliptical rim 20 mm across AP (a = 10) and 36 mm SI (b = 18) on R = 30 mm.
+        let cap = CapGeometry { rim_ap_mm: 20.0, rim_si_mm: 36.0, ..Default::default() };
+        let asin_deg = |r: f64| (r / 30.0f64).asin().to_degrees();
+        // Along the axes the ellipse's radius is a or b; 1e-12: rounding only.
+        assert!((cap.rim_polar_angle_rad(0.0).to_degrees() - asin_deg(10.0)).abs() < 1e-12);
+        assert!((cap.rim_polar_angle_rad(std::f64::consts::FRAC_PI_2).to_degrees() - asin_deg(18.0)).abs() < 1e-12);
+        // A force 40° from −z towards superior (+y) pressing in: its angle, and b's rim angle.
+        let t = 40f64.to_radians();
+        let (angle, rim) = cap.angle_and_rim_deg([0.0, 100.0 * t.sin(), -100.0 * t.cos()]);
+        assert!((angle - 40.0).abs() < 1e-12 && (rim - asin_deg(18.0)).abs() < 1e-12, "{angle} {rim}");
+        // Pulling out (F_z > 0): beyond 90°.
+        assert!(cap.angle_and_rim_deg([10.0, 0.0, 1.0]).0 > 90.0);
+    }
     use crate::mesh::quality::{check, tet_metrics};
     use std::collections::HashMap;
     use std::time::Instant;

@@ -257,10 +257,7 @@ impl ImplantRim {
     /// θ_rim(φ) = asin(r(φ)/R), r(φ) = (cos²φ/a² + sin²φ/b²)^(−1/2) (radians): the angle from −n of the
     /// surface normal at the rim, along azimuth φ (radians, from anterior towards superior).
     pub fn polar_angle_rad(&self, azimuth_rad: f64) -> f64 {
-        let (a, b) = (self.rim_ap_mm / 2.0, self.rim_si_mm / 2.0);
-        let (s, c) = azimuth_rad.sin_cos();
-        let r = 1.0 / (c * c / (a * a) + s * s / (b * b)).sqrt();
-        (r / self.glenoid_radius_mm).min(1.0).asin()
+        crate::mesh::generator::rim_polar_angle_rad(self.glenoid_radius_mm, self.rim_ap_mm, self.rim_si_mm, azimuth_rad)
     }
 
     /// The smallest rim angle over all azimuths (degrees): min(asin(a/R), asin(b/R)).
@@ -285,10 +282,7 @@ impl ImplantRim {
     /// For a force F pushed onto the glenoid (glenoid axes, N): its angle from −n and the rim's angle
     /// θ_rim at its azimuth (both degrees). F lies beyond the rim when the first exceeds the second.
     pub fn angle_and_rim_deg(&self, force_glenoid_n: [f64; 3]) -> (f64, f64) {
-        let [x, y, z] = force_glenoid_n;
-        let shear = (x * x + y * y).sqrt();
-        let angle = shear.atan2(-z).to_degrees();
-        (angle, self.polar_angle_rad(y.atan2(x)).to_degrees())
+        crate::mesh::generator::force_angle_and_rim_deg(self.glenoid_radius_mm, self.rim_ap_mm, self.rim_si_mm, force_glenoid_n)
     }
 }
 

@@ -1,6 +1,8 @@
 //! The abduction study: the arm swept through its elevation angles, each force-sharing
 //! method over the same poses, every pose solved by `solve::pose` from its neighbour's
-//! solution (continuation), retried once from the seating predictor if it does not converge
+//! solution (continuation; from the rigid seat instead when the step is large, `[solver]
+//! predictor`), after the fail-fast rim check at the rigid seat (`[solver] fail_fast`,
+//! docs/MODEL.md §9), retried once from the seating predictor if it does not converge
 //! (the driver's `Retry::OnceFromRestart`). Owns input checks that must pass before any solve (rhythm range,
 //! muscle names, EMG columns and coverage), the sweep loop, the status of each pose and the
 //! per-pose quantities reported.
@@ -25,10 +27,12 @@ use crate::scenario::LoadedScenario;
 use crate::sharing::settings::{EmgOutsideRange, SharingMethod, SharingSettings};
 use crate::sharing::{ImplantRim, SharingError, StabilityLimit};
 use crate::solve::newton::Retry;
-use crate::solve::pose::{seat_along_resultant, solve_pose, unsolved_record, CoContraction, PoseError, PoseInput, PoseSharing};
+use crate::scenario::Predictor;
+use crate::solve::pose::{rigid_seat, rim_check, solve_pose_profiled, unsolved_record, CoContraction, PoseError, PoseInput, PoseProfile, PoseSharing, LARGE_STEP_MM};
 use crate::solve::{NewtonControl, NewtonRecord, NewtonSettings};
 
-use super::{contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
+use super::profile::SweepProfile;
+use super::{cap_geometry, contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
 
 /// Fraction of body mass in the whole arm (Winter 2005; `reference/arm_inertia.csv`).
 pub const ARM_MASS_FRACTION: f64 = 0.050;
@@ -44,6 +48,31 @@ pub enum PoseStatus {
     Infeasible,
     /// The contact or the sharing solver failed for another reason (message given).
     Failed,
+    /// The muscle + load resultant at the rigidly seated head points past the rim (the
+    /// fail-fast check, `solver.fail_fast`): no equilibrium near, no Newton iteration run.
+    BeyondRim,
+}
+
+impl PoseStatus {
+    /// The status as written in the result files.
+    pub fn name(self) -> &'static str {
+        match self {
+            PoseStatus::Converged => "converged",
+            PoseStatus::NotConverged => "not_converged",
+            PoseStatus::Infeasible => "infeasible",
+            PoseStatus::Failed => "failed",
+            PoseStatus::BeyondRim => "beyond_rim",
+        }
+    }
+}
+
+/// The resultant at the rigid seat against the rim, as reported per pose (degrees).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct RimResult {
+    /// Angle of the muscle + load resultant from the glenoid's inward normal.
+    pub angle_deg: f64,
+    /// The rim's angle at the resultant's azimuth.
+    pub rim_deg: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -78,6 +107,11 @@ pub struct PoseResult {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub message: Option<String>,
     pub record: NewtonRecord,
+    /// Where the pose's time went.
+    pub profile: PoseProfile,
+    /// The fail-fast rim check at the rigid seat, when it ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rim_check: Option<RimResult>,
     /// Head centre, scapula frame, mm.
     pub head_centre_mm: [f64; 3],
     /// Head translation from its seated position, glenoid frame: [AP, SI, normal], mm.
@@ -125,6 +159,8 @@ pub struct AbductionResult {
     pub sweep_s: f64,
     pub compliance_solves: usize,
     pub total_s: f64,
+    /// Where the time went, per phase.
+    pub profile: SweepProfile,
 }
 
 impl AbductionResult {
@@ -292,6 +328,8 @@ pub fn run_abduction_on(
                     PoseSharing::Emg { algorithm, targets: table.targets(&unit_names, angle), untracked: setup.sharing.emg.untracked }
                 }
             };
+            // The rim check needs the rim as an ellipse on the cavity sphere: generated implants only.
+            let rim = (s.solver.fail_fast && loaded.mesh_path().is_none()).then(|| (cap_geometry(loaded), s.solver.fail_fast_margin_deg));
             let input = PoseInput {
                 units: &setup.units,
                 pose,
@@ -303,12 +341,50 @@ pub fn run_abduction_on(
                 sharing: &sharing,
                 stability: setup.stability,
                 co_contraction: if *method == SharingMethod::Emg { &setup.co_contraction_emg } else { &setup.co_contraction },
+                rim_check: rim,
             };
-            if warm.is_empty() {
-                start = seat_along_resultant(&input, &mut compliance, start, &contact_settings);
+            let t_pose = Instant::now();
+            let mut profile = PoseProfile::default();
+            // The head seated rigidly along the resultant (sharing only): the start of a pose
+            // without a converged neighbour (or of every pose with `predictor = "rigid_seat"`),
+            // and where the rim check looks. A sharing that fails here is left to the solve.
+            let needs_seat = warm.is_empty()
+                || input.rim_check.is_some()
+                || matches!(s.solver.predictor, Predictor::RigidSeat | Predictor::Auto);
+            let seat = if needs_seat { rigid_seat(&input, start).ok() } else { None };
+            let mut pose_start = start;
+            if let Some(seat) = &seat {
+                profile.sharing_qps += seat.sharing_qps;
+                profile.sharing_s += seat.sharing_s;
+                if warm.is_empty() {
+                    start = seat.head_centre_mm;
+                }
+                let large_step = (seat.head_centre_mm - start).norm() > LARGE_STEP_MM;
+                if warm.is_empty()
+                    || s.solver.predictor == Predictor::RigidSeat
+                    || (s.solver.predictor == Predictor::Auto && large_step)
+                {
+                    pose_start = seat.head_centre_mm;
+                }
+            }
+            let check = match (&seat, &input.rim_check) {
+                (Some(seat), Some((cap, margin_deg))) => Some(rim_check(&input, seat, cap, *margin_deg)),
+                _ => None,
+            };
+            let rim_result = check.map(|c| RimResult { angle_deg: c.angle_deg, rim_deg: c.rim_deg });
+            if let Some(check) = check.filter(|c| c.beyond_rim()) {
+                profile.wall_s = t_pose.elapsed().as_secs_f64();
+                let mut result = failed_pose(method.name(), pose, PoseStatus::BeyondRim, check.to_string(), &setup.frame, start, head_radius_mm);
+                result.profile = profile;
+                result.rim_check = rim_result;
+                poses.push(result);
+                control.pose_done();
+                continue;
             }
             let solve_control = NewtonControl { cancel: control.cancel, retry: Retry::OnceFromRestart };
-            let outcome = solve_pose(&input, &mut compliance, start, &warm, &contact_settings, &newton, solve_control);
+            let outcome =
+                solve_pose_profiled(&input, &mut compliance, pose_start, &warm, &contact_settings, &newton, solve_control, &mut profile);
+            profile.wall_s = t_pose.elapsed().as_secs_f64();
             if matches!(outcome, Err(PoseError::Cancelled)) {
                 return Err(StudyError::Cancelled);
             }
@@ -354,6 +430,8 @@ pub fn run_abduction_on(
                         status,
                         message,
                         record,
+                        profile,
+                        rim_check: rim_result,
                         head_centre_mm: eval.head_centre_mm.into(),
                         head_translation_mm: setup.frame.head_translation_mm(eval.head_centre_mm, head_radius_mm).into(),
                         contact_force_n: eval.contact_force_on_head_n.into(),
@@ -391,7 +469,10 @@ pub fn run_abduction_on(
                         PoseError::Sharing(SharingError::Infeasible { .. }) => PoseStatus::Infeasible,
                         _ => PoseStatus::Failed,
                     };
-                    failed_pose(method.name(), pose, status, e.to_string(), &setup.frame, start, head_radius_mm)
+                    let mut result = failed_pose(method.name(), pose, status, e.to_string(), &setup.frame, start, head_radius_mm);
+                    result.profile = profile;
+                    result.rim_check = rim_result;
+                    result
                 }
             };
             if *method == SharingMethod::Emg && emg_units.is_empty() {
@@ -405,6 +486,7 @@ pub fn run_abduction_on(
     times.compliance_s = compliance.solve_s;
     times.newton_s = sweep_s - compliance.solve_s;
     let compliance_solves = compliance.solves;
+    let profile = SweepProfile::new(&poses, &prepared.times, sweep_s);
     Ok(AbductionResult {
         poses,
         methods: setup.sharing.methods.iter().map(|m| m.name()).collect(),
@@ -417,6 +499,7 @@ pub fn run_abduction_on(
         sweep_s,
         compliance_solves,
         total_s: t_start.elapsed().as_secs_f64() + prepared.times.mesh_s + prepared.times.assembly_s + prepared.times.factorisation_s,
+        profile,
     })
 }
 
@@ -437,6 +520,8 @@ fn failed_pose(
         status,
         message: Some(message),
         record: unsolved_record(),
+        profile: PoseProfile::default(),
+        rim_check: None,
         head_centre_mm: last_centre.into(),
         head_translation_mm: frame.head_translation_mm(last_centre, head_radius_mm).into(),
         contact_force_n: [f64::NAN; 3],
