@@ -18,7 +18,7 @@ contact_size_mm = 0.8
 [kinematics]
 elevation_deg = { from = 20.0, to = 110.0, step = 30.0 }
 [sharing]
-stability_cone_deg = 25.0
+stability = { kind = "cone", half_angle_deg = 25.0 }
 [output]
 figures = false
 report = false
@@ -36,7 +36,7 @@ fn benches(c: &mut Criterion) {
     assert_eq!(plan.variants.len(), 24);
     let all = plan.shard(None);
     let cancel = AtomicBool::new(false);
-    let (on_pose, on_variant) = (|| {}, |_: &glenosim::output::study::VariantRecord, _: bool| {});
+    let (on_pose, on_variant) = (|| {}, |_: &glenosim::study::records::VariantRecord, _: bool| {});
     let mut group = c.benchmark_group("study_24_variants");
     group.sample_size(10);
     let mut sample = 0;

@@ -1,10 +1,9 @@
-//! Whole-program checks of the contact study (MODEL.md §7): equilibrium, symmetry, the
+//! Whole-program checks of the contact study (docs/MODEL.md §11): equilibrium, symmetry, the
 //! response to a tilted load and the convergence of Newton. A coarser mesh than the default
 //! keeps these quick; the accuracy against Hertz and CalculiX is in `validation/`.
 
-use std::path::Path;
+mod common;
 
-use glenosim::scenario::LoadedScenario;
 use glenosim::study::{run_contact_study, ContactStudyResult};
 
 fn run(load: [f64; 3]) -> ContactStudyResult {
@@ -12,8 +11,7 @@ fn run(load: [f64; 3]) -> ContactStudyResult {
         "[mesh]\ncontact_size_mm = 0.6\nfine_radius_mm = 9.0\n[load]\nhead_force_n = [{}, {}, {}]\n",
         load[0], load[1], load[2]
     );
-    let loaded = LoadedScenario::from_str(&text, Path::new("test.toml")).unwrap();
-    run_contact_study(&loaded).unwrap()
+    run_contact_study(&common::scenario(&text)).unwrap()
 }
 
 fn norm(v: [f64; 3]) -> f64 {
@@ -28,7 +26,7 @@ fn integrated_contact_force_balances_the_applied_load_axial_and_tilted() {
         assert!(r.converged);
         let f = r.summary.contact.force_n;
         let err = norm([f[0] - load[0], f[1] - load[1], f[2] - load[2]]) / norm(load);
-        // MODEL.md / issue target: 0.1 %. The integrated Σλn differs from the head force −∇E
+        // docs/MODEL.md §11 / issue 2 target: 0.1 %. The integrated Σλn differs from the head force −∇E
         // only by the O(u/R) rotation of the nodal normals, far below that.
         assert!(err < 1e-3, "load {load:?}: integrated {f:?}, relative error {err:e}");
     }

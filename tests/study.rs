@@ -8,10 +8,14 @@
 //! columns are built in fixed blocks, so no result depends on the order or the number of
 //! threads the variants ran on.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
+
+use common::{emg_file, glenosim, glenosim_command, output_text};
 
 const STUDY: &str = r#"
 [mesh]
@@ -20,7 +24,7 @@ contact_size_mm = 0.8
 elevation_deg = { from = 20.0, to = 110.0, step = 30.0 }
 [sharing]
 methods = ["stress", "emg"]
-stability_cone_deg = 25.0
+stability = { kind = "cone", half_angle_deg = 25.0 }
 [sharing.emg]
 file = "EMG"
 outside_range = "hold"
@@ -30,18 +34,11 @@ report = false
 [study]
 vary."implant.glenoid_radius_mm" = [28.0, 30.0]
 vary."implant.version_deg" = [-5.0, 5.0]
-vary."muscles.remove" = [[], ["supraspinatus"]]
+vary."muscles.remove" = [[], ["supraspinatus_anterior"]]
 "#;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("glenosim-study-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn emg_file() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("data/emg_abduction_deltoid_seth2019.csv").display().to_string()
+    common::scratch("study", name)
 }
 
 fn write_study(dir: &Path, text: &str) -> PathBuf {
@@ -50,12 +47,8 @@ fn write_study(dir: &Path, text: &str) -> PathBuf {
     path
 }
 
-fn glenosim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_glenosim")).args(args).output().unwrap()
-}
-
 fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    output_text(o)
 }
 
 /// The unsharded study, run once for all the tests: (its directory, its study file).
@@ -84,11 +77,11 @@ fn the_whole_study_has_a_row_per_variant_method_and_pose() {
     assert!(header.starts_with("variant,implant.glenoid_radius_mm,implant.version_deg,muscles.remove,method,elevation_deg,"), "{header}");
     // 8 variants × 2 methods × 4 elevations.
     assert_eq!(lines.clone().count(), 64);
-    // The tear removes the supraspinatus: its force column is empty in those rows.
-    let col = header.split(',').position(|h| h == "force_supraspinatus_n").unwrap();
+    // The tear removes the anterior supraspinatus: its force column is empty in those rows.
+    let col = header.split(',').position(|h| h == "force_supraspinatus_anterior_n").unwrap();
     for line in lines {
         let cells: Vec<&str> = line.split(',').collect();
-        assert_eq!(cells[3] == "[supraspinatus]", cells[col].is_empty(), "{line}");
+        assert_eq!(cells[3] == "[supraspinatus_anterior]", cells[col].is_empty(), "{line}");
         assert_eq!(cells[6], "converged", "{line}");
     }
     let summary = read(&out.join("study_summary.csv"));
@@ -117,12 +110,15 @@ fn three_shards_merged_give_the_unsharded_study() {
     for file in ["study.csv", "study_summary.csv"] {
         assert_eq!(read(&merged.join(file)), read(&whole.join(file)), "{file} differs");
     }
-    // study.json: equal but for the variants' wall times.
+    // study.json: equal but for the variants' wall times and profiles (timings, and compliance
+    // blocks counted where each shard built them).
     let strip = |p: &Path| {
         let mut v: serde_json::Value = serde_json::from_str(&read(p)).unwrap();
         for r in v["variants"].as_array_mut().unwrap() {
             r["wall_s"] = serde_json::Value::Null;
+            r["profile"] = serde_json::Value::Null;
         }
+        v["profile"] = serde_json::Value::Null;
         v
     };
     assert_eq!(strip(&merged.join("study.json")), strip(&whole.join("study.json")));
@@ -155,7 +151,7 @@ fn an_interrupted_study_keeps_whole_variants_and_completes_when_run_again() {
     let (whole, study) = reference();
     let dir = scratch("interrupt");
     let out = dir.join("out");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_glenosim"))
+    let mut child = glenosim_command()
         .args(["run", study.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "1", "-q"])
         .spawn()
         .unwrap();
@@ -192,7 +188,7 @@ fn a_failing_variant_is_reported_and_the_others_finish() {
     std::fs::write(dir.join("broken.msh"), "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n").unwrap();
     let study = write_study(
         &dir,
-        "[kinematics]\nelevation_deg = { from = 30.0, to = 90.0, step = 60.0 }\n[sharing]\nstability_cone_deg = 25.0\n[output]\nfigures = false\nreport = false\n[study]\nvary.\"implant.mesh\" = [\"broken.msh\", \"good.msh\"]\n",
+        "[kinematics]\nelevation_deg = { from = 30.0, to = 90.0, step = 60.0 }\n[sharing]\nstability = { kind = \"cone\", half_angle_deg = 25.0 }\n[output]\nfigures = false\nreport = false\n[study]\nvary.\"implant.mesh\" = [\"broken.msh\", \"good.msh\"]\n",
     );
     let out = dir.join("out");
     let o = glenosim(&["run", study.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);

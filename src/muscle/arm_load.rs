@@ -43,6 +43,13 @@ pub fn external_loads(
     loads
 }
 
+/// Σ force, N: the resultant of the loads, their term of the humerus's force equation. The
+/// loads ride on the humerus and keep their direction, so it does not depend on the head
+/// centre (their moment about it does not either, see [`moment_about`]).
+pub fn resultant(loads: &[(Vector3<f64>, Vector3<f64>)]) -> Vector3<f64> {
+    loads.iter().map(|(f, _)| f).sum()
+}
+
 /// Σ (point − c) × force, N·mm: the moment of the loads about the head centre c.
 pub fn moment_about(loads: &[(Vector3<f64>, Vector3<f64>)], head_centre_mm: Vector3<f64>) -> Vector3<f64> {
     loads.iter().map(|(f, p)| (p - head_centre_mm).cross(f)).sum()
@@ -52,11 +59,12 @@ pub fn moment_about(loads: &[(Vector3<f64>, Vector3<f64>)], head_centre_mm: Vect
 mod tests {
     use super::*;
     use crate::geometry::{arm_pose, ScapularRhythm};
-    use crate::scenario::kinematics::OutsideRange;
 
     #[test]
     fn weight_points_down_and_its_moment_peaks_near_horizontal_arm() {
-        let r = ScapularRhythm::mcclure2001(OutsideRange::Linear).unwrap();
+        // The weight's moment about the head centre depends on the humerus against gravity
+        // (humerothoracic elevation) only, not on the scapula: any rhythm will do (Inman's 2:1).
+        let r = ScapularRhythm::constant_ratio(2.0).unwrap();
         let c = Vector3::new(1.0, 2.0, 3.0);
         let mut best = (0.0, 0.0);
         for t in (0..=150).step_by(5) {

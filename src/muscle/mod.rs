@@ -34,51 +34,32 @@
 //! **Force capacity.** F_max = k · f_l(l̃) · PCSA with l̃ from the rigid-tendon fibre length
 //! ([`force_length`]); optional passive F_p = k · f_p(l̃) · PCSA.
 //!
-//! **Default units** (data/muscles_default.toml): MoBL-ARMS 4.1 geometry (Saul et al. 2015;
-//! McFarland et al. 2019; non-commercial licence), Garner & Pandy PCSA (EPFL data), 33 N/cm².
-//! Three-part subscapularis and infraspinatus: origins spread along the scapula's superior
-//! axis (rule in the data file and `validation/opensim/derive_split_origins.py`), PCSA in
-//! equal thirds, the inferior infraspinatus part with teres minor on the TMIN path. The
-//! MoBL-ARMS head surrogates (ellipsoids, cylinders, the 30 mm deltoid sphere) are all
-//! replaced by the implant head: offset 0 for the cuff, 6 mm for the deltoid (30 mm in all).
+//! **Default units** (data/muscles_default.toml): the thoracoscapular model's geometry (Seth et
+//! al. 2019; Belli et al. 2023; CC BY 4.0) with its split cuff (11 units), Garner & Pandy PCSA
+//! (EPFL data) shared between a muscle's parts by their TSM forces, 33 N/cm²; every unit wraps
+//! the implant head (offset 0), in place of the model's head spheres, ellipsoids and scapula
+//! cylinders. Audit against OpenSim and the literature: `validation/muscle_audit/`. The former
+//! MoBL-ARMS set (data/muscles_mobl_arms.toml, non-commercial licence) is `[muscles] set =
+//! "mobl_arms"`.
 
 use nalgebra::{Matrix3, Vector3};
-use thiserror::Error;
 
 use crate::geometry::ArmPose;
-use crate::scenario::muscles::MuscleConfigError;
 
 pub mod arm_load;
+mod element;
 pub mod force_length;
 pub mod unit;
 pub mod wrap;
 
-pub use arm_load::{external_loads, moment_about};
+pub use arm_load::{external_loads, moment_about, resultant};
 pub use force_length::ForceLength;
-pub use unit::{default_units, units_from_config, Bone, MuscleUnit, WrapSurface};
+pub use unit::{Bone, MuscleUnit, WrapSurface};
 
 /// Central-difference step for derivatives without analytic form (cylinder wraps), mm.
 /// Path quantities vary on length scales ≥ the wrap radius (≥ a few mm), so the truncation
 /// error ~ (h/ℓ)² is ≤ 1e-9 relative, while round-off ~ ε·|x|/h ≈ 2e-16 · 500 / 1e-4 ≈ 1e-9.
 pub const FD_STEP_MM: f64 = 1e-4;
-
-/// Errors of the muscle module, naming the unit and key.
-#[derive(Debug, Error, PartialEq)]
-pub enum MuscleError {
-    /// A value of a `[[muscle]]` table is invalid.
-    #[error("muscle '{unit}', key {key}: {message}")]
-    Invalid {
-        /// Unit name.
-        unit: String,
-        /// Key inside the unit's table.
-        key: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// The muscle list could not be assembled.
-    #[error(transparent)]
-    Config(#[from] MuscleConfigError),
-}
 
 /// What went unusual while building a path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -130,23 +111,6 @@ pub struct MuscleState {
     pub d_max_force_dc: Vector3<f64>,
     /// ∂passive_force/∂c, N/mm.
     pub d_passive_force_dc: Vector3<f64>,
-}
-
-impl MuscleState {
-    /// Nodal force on the humerus node for tension `force_n`: f · d (the scapula side gets −f · d).
-    pub fn nodal_force_n(&self, force_n: f64) -> Vector3<f64> {
-        force_n * self.line_of_action
-    }
-
-    /// Geometric tangent at fixed tension: −f ∂d/∂c, N/mm (= (f/ℓ)(I − d dᵀ) when straight).
-    pub fn geometric_tangent(&self, force_n: f64) -> Matrix3<f64> {
-        -force_n * self.d_line_of_action_dc
-    }
-
-    /// Full tangent −∂(f d)/∂c given ∂f/∂c (from the force sharing), N/mm.
-    pub fn tangent(&self, force_n: f64, d_force_dc: Vector3<f64>) -> Matrix3<f64> {
-        self.geometric_tangent(force_n) - self.line_of_action * d_force_dc.transpose()
-    }
 }
 
 /// Geometry of the joint-crossing segment, c-relative vectors.
@@ -301,5 +265,3 @@ pub fn evaluate_all(units: &[MuscleUnit], pose: &ArmPose, head_centre_mm: Vector
     units.iter().map(|u| evaluate(u, pose, head_centre_mm, head_radius_mm)).collect()
 }
 
-#[cfg(test)]
-mod tests;

@@ -8,7 +8,7 @@
 use std::io;
 
 use super::figures::{finite_range, line_width, Figure, Line, LineFigure, Panel, Plot, XAxis, COLOURS};
-use super::study::{StudyManifest, VariantStatus};
+use crate::study::records::{StudyManifest, VariantStatus};
 use super::study_figures::{Quantity, RenderedFigure};
 
 /// What a sweep figure needs of one row of `study.csv`.
@@ -92,7 +92,7 @@ pub fn render(manifest: &StudyManifest, rows: &[SweepRow]) -> io::Result<Vec<Ren
             let lines = variants
                 .iter()
                 .enumerate()
-                .map(|(i, v)| Line { colour: colour(i), width: line_width(i, variants.len()), segments: segments(rows, &v.id, method, q) })
+                .map(|(i, v)| Line { colour: colour(i), width: line_width(i, variants.len()), segments: segments(rows, &v.id, method, q), constrained: Vec::new() })
                 .collect();
             panels.push(Panel {
                 title: format!("{}, {method}", q.title),

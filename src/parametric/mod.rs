@@ -27,11 +27,12 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::output::study::{method_rows, read_manifest, read_variant_record, StudyManifest, VariantRecord, VariantStatus};
+use crate::output::study::{read_manifest, read_variant_record};
 use crate::output::{write_abduction_outputs, write_atomic};
 use crate::scenario::study::{fingerprint, plan, Variant};
 use crate::scenario::LoadedScenario;
 use crate::study::abduction::{run_abduction_on, setup, AbductionSetup, SweepControl};
+use crate::study::records::{method_summaries, StudyManifest, VariantRecord, VariantStatus};
 use crate::study::{cap_geometry, mesh_controls, prepare_implant, StudyError};
 
 /// A study ready to run: its variants, each checked (`abduction::setup`) before any solve.
@@ -98,6 +99,7 @@ impl StudyPlan {
             figures: self.figures,
             report: self.report,
             variants: records,
+            profile: None,
         }
     }
 }
@@ -228,8 +230,9 @@ fn run_group(plan: &StudyPlan, members: &[usize], out_dir: &Path, control: Study
                         values: v.values.clone(),
                         status,
                         message: None,
-                        methods: method_rows(&result),
+                        methods: method_summaries(&result),
                         wall_s,
+                        profile: Some(result.profile.clone()),
                     };
                     let written = write_variant(out_dir, v, &record, |dir| {
                         write_abduction_outputs(
@@ -270,6 +273,7 @@ fn write_failed(plan: &StudyPlan, i: usize, out_dir: &Path, message: String, wal
         message: Some(message),
         methods: Vec::new(),
         wall_s,
+        profile: None,
     };
     // If even this cannot be written the record still reaches the manifest.
     let _ = write_variant(out_dir, v, &record, |_| Ok(()));
@@ -378,7 +382,7 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<StudyManifest, MergeErr
         let copied = fill_variant_dir(out_dir, &record.id, |partial| copy_dir(&src, partial));
         copied.map_err(|e| MergeError::Write { dir: out_dir.display().to_string(), source: io::Error::new(e.kind(), format!("{}: {e}", src.display())) })?;
     }
-    let manifest = StudyManifest { shard: None, variants: by_index.into_values().map(|(_, r)| r).collect(), ..first };
+    let manifest = StudyManifest { shard: None, variants: by_index.into_values().map(|(_, r)| r).collect(), profile: None, ..first };
     crate::output::study::write_study_outputs(out_dir, &manifest).map_err(write_err)?;
     Ok(manifest)
 }

@@ -2,7 +2,9 @@
 //!
 //! ```toml
 //! [muscles]
-//! include_defaults = true            # start from the ten default units (data/muscles_default.toml)
+//! include_defaults = true            # start from the default units of `set`
+//! set = "tsm"                        # "tsm": the 11 thoracoscapular-model units (data/muscles_default.toml);
+//!                                    # "mobl_arms": the former 10 MoBL-ARMS units (data/muscles_mobl_arms.toml)
 //! remove = ["supraspinatus"]         # take units out by name
 //! passive_force = false              # add the passive fibre force (off, as in the reference model)
 //!
@@ -30,22 +32,49 @@
 //!   `geometry::frames`; the humerus frame is the MoBL-ARMS one, so humerus points are taken
 //!   as they are. Clavicle points exist only in this frame.
 //!
-//! Only the schema, its documented defaults and the merging of units live here; the muscle
-//! module builds the geometry (`muscle::MuscleUnit::from_config`).
+//! The schema, its documented defaults, the merging of units and the building of the one
+//! domain type of a muscle, `muscle::MuscleUnit` ([`muscle_units`]).
 
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// The default ten units, TOML text (MoBL-ARMS-derived; its own licence notice inside).
+use crate::geometry::frames::{
+    clavicle_point_from_mobl, clavicle_vector_from_mobl, scapula_point_from_mobl, scapula_point_from_tsm, scapula_vector_from_mobl,
+    scapula_vector_from_tsm,
+};
+pub use crate::muscle::force_length::default_thelen_shape_factor;
+use crate::muscle::unit::{Bone, MuscleUnit, WrapSurface};
+use crate::muscle::ForceLength;
+
+/// The default units, TOML text (copied from the thoracoscapular model, CC BY 4.0; notice inside).
 pub const DEFAULT_MUSCLES_TOML: &str = include_str!("../../data/muscles_default.toml");
+/// The MoBL-ARMS-derived units, TOML text (non-commercial licence; notice inside).
+pub const MOBL_ARMS_MUSCLES_TOML: &str = include_str!("../../data/muscles_mobl_arms.toml");
+
+/// `[muscles] set`: which built-in unit set `include_defaults` starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MuscleSet {
+    /// The thoracoscapular model's geometry (Seth et al. 2019; Belli et al. 2023): 11 units with
+    /// its split cuff (data/muscles_default.toml). Why it is the default:
+    /// validation/muscle_audit/README.md.
+    #[default]
+    Tsm,
+    /// The MoBL-ARMS 4.1 geometry, ten units (data/muscles_mobl_arms.toml), the default before.
+    MoblArms,
+}
 
 /// `[muscles]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MusclesConfig {
-    /// Start from the default ten units. Default `true`.
+    /// Start from the units of `set`. Default `true`.
     #[serde(default = "default_include_defaults")]
     pub include_defaults: bool,
+    /// The built-in set the defaults come from. Default `"tsm"`.
+    #[serde(default)]
+    pub set: MuscleSet,
     /// Names of units to take out (after defaults and `[[muscle]]` tables are merged).
     #[serde(default)]
     pub remove: Vec<String>,
@@ -56,7 +85,7 @@ pub struct MusclesConfig {
 
 impl Default for MusclesConfig {
     fn default() -> Self {
-        Self { include_defaults: default_include_defaults(), remove: Vec::new(), passive_force: false }
+        Self { include_defaults: default_include_defaults(), set: MuscleSet::default(), remove: Vec::new(), passive_force: false }
     }
 }
 
@@ -98,7 +127,7 @@ pub struct MuscleUnitConfig {
     pub pennation_deg: f64,
     /// Normalised active force–length curve f_l. Default Thelen 2003.
     #[serde(default)]
-    pub force_length: ForceLengthConfig,
+    pub force_length: ForceLength,
 }
 
 /// A point fixed to a bone.
@@ -135,6 +164,10 @@ pub enum PointFrame {
     Glenosim,
     /// MoBL-ARMS 4.1 body frames, converted with the documented rest transform.
     MoblArms,
+    /// Thoracoscapular-model (TSM) body frames: scapula points converted to the ISB axes of its
+    /// aa/ts/ai markers with its GH centre on the seated head centre; humerus points (relative to
+    /// its GH centre) as they are. Scapula and humerus only.
+    Tsm,
 }
 
 /// A wrap surface of the joint-crossing segment.
@@ -164,32 +197,6 @@ pub enum WrapConfig {
         #[serde(default)]
         frame: PointFrame,
     },
-}
-
-/// Normalised active force–length curve f_l(l̃), l̃ = fibre length / optimal fibre length.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ForceLengthConfig {
-    /// Thelen 2003 Gaussian f_l = exp(−(l̃ − 1)² / γ) (J Biomech Eng 125:70).
-    Thelen2003 {
-        /// Shape factor γ (dimensionless). Default [`default_thelen_shape_factor`] = 0.45.
-        #[serde(default = "default_thelen_shape_factor")]
-        shape_factor: f64,
-    },
-    /// f_l = 1 at every length: F_max = k · PCSA.
-    Constant,
-}
-
-impl Default for ForceLengthConfig {
-    fn default() -> Self {
-        ForceLengthConfig::Thelen2003 { shape_factor: default_thelen_shape_factor() }
-    }
-}
-
-/// Default Thelen 2003 shape factor γ = 0.45 (Thelen 2003, J Biomech Eng 125:70–77; the
-/// `KshapeActive` default of OpenSim's Thelen2003Muscle).
-pub fn default_thelen_shape_factor() -> f64 {
-    0.45
 }
 
 /// Default specific tension, N/cm²: 33 N/cm², the ratio Fmax0/PCSA0 used for every muscle in
@@ -227,6 +234,16 @@ pub enum MuscleConfigError {
     /// Nothing is left.
     #[error("no muscle units left after [muscles] include_defaults/remove")]
     NoUnits,
+    /// A value of a `[[muscle]]` table is invalid.
+    #[error("muscle '{unit}', key {key}: {message}")]
+    Invalid {
+        /// Unit name.
+        unit: String,
+        /// Key inside the unit's table.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 #[derive(Deserialize)]
@@ -243,9 +260,17 @@ pub fn parse_muscle_tables(text: &str, source_name: &str) -> Result<Vec<MuscleUn
         .map_err(|e| MuscleConfigError::Parse { source_name: source_name.to_string(), message: e.to_string() })
 }
 
-/// The ten default units (data/muscles_default.toml, included in the binary).
+/// The default units (data/muscles_default.toml, included in the binary).
 pub fn default_muscles() -> Result<Vec<MuscleUnitConfig>, MuscleConfigError> {
-    parse_muscle_tables(DEFAULT_MUSCLES_TOML, "data/muscles_default.toml")
+    set_muscles(MuscleSet::default())
+}
+
+/// The units of a built-in set (included in the binary).
+pub fn set_muscles(set: MuscleSet) -> Result<Vec<MuscleUnitConfig>, MuscleConfigError> {
+    match set {
+        MuscleSet::Tsm => parse_muscle_tables(DEFAULT_MUSCLES_TOML, "data/muscles_default.toml"),
+        MuscleSet::MoblArms => parse_muscle_tables(MOBL_ARMS_MUSCLES_TOML, "data/muscles_mobl_arms.toml"),
+    }
 }
 
 /// The units a scenario uses: the defaults (if `include_defaults`), each replaced by a
@@ -259,7 +284,7 @@ pub fn resolve_muscle_units(
             return Err(MuscleConfigError::DuplicateName { name: u.name.clone() });
         }
     }
-    let mut units: Vec<MuscleUnitConfig> = if muscles.include_defaults { default_muscles()? } else { Vec::new() };
+    let mut units: Vec<MuscleUnitConfig> = if muscles.include_defaults { set_muscles(muscles.set)? } else { Vec::new() };
     for u in listed {
         match units.iter_mut().find(|v| v.name == u.name) {
             Some(slot) => *slot = u.clone(),
@@ -283,13 +308,189 @@ pub fn resolve_muscle_units(
     Ok(units)
 }
 
+fn bad(unit: &str, key: &str, message: impl Into<String>) -> MuscleConfigError {
+    MuscleConfigError::Invalid { unit: unit.to_string(), key: key.to_string(), message: message.into() }
+}
+
+fn finite3(v: [f64; 3]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn point_on_scapula(unit: &str, key: &str, p: &PointConfig) -> Result<Vector3<f64>, MuscleConfigError> {
+    let v = Vector3::from(p.position_mm);
+    match (p.body, p.frame) {
+        (Body::Scapula, PointFrame::Glenosim) => Ok(v),
+        (Body::Scapula, PointFrame::MoblArms) => Ok(scapula_point_from_mobl(v)),
+        (Body::Scapula, PointFrame::Tsm) => Ok(scapula_point_from_tsm(v)),
+        (Body::Clavicle, PointFrame::MoblArms) => Ok(clavicle_point_from_mobl(v)),
+        (Body::Clavicle, PointFrame::Tsm) => Err(bad(
+            unit,
+            key,
+            "clavicle points cannot be given in frame = \"tsm\"; convert them to the TSM scapula frame at a pose \
+             and give them on the scapula",
+        )),
+        (Body::Clavicle, PointFrame::Glenosim) => Err(bad(
+            unit,
+            key,
+            "clavicle points can only be given in frame = \"mobl_arms\" (glenosim has no clavicle frame); \
+             give the point on the scapula instead",
+        )),
+        (Body::Humerus, _) => Err(bad(unit, key, "expected a scapula or clavicle point here")),
+    }
+}
+
+/// The domain unit of a `[[muscle]]` table (points converted to glenosim frames, every value
+/// checked); `passive_force` from `[muscles]`.
+pub fn muscle_unit(cfg: &MuscleUnitConfig, passive_force: bool) -> Result<MuscleUnit, MuscleConfigError> {
+    let name = cfg.name.as_str();
+    if name.trim().is_empty() {
+        return Err(bad("(unnamed)", "name", "a muscle unit needs a non-empty name"));
+    }
+    let all = std::iter::once(("origin".to_string(), &cfg.origin))
+        .chain(cfg.via.iter().enumerate().map(|(i, p)| (format!("via[{i}]"), p)))
+        .chain(std::iter::once(("insertion".to_string(), &cfg.insertion)));
+    let mut scapula_points_mm = Vec::new();
+    let mut humerus_points_mm = Vec::new();
+    for (key, p) in all {
+        if !finite3(p.position_mm) {
+            return Err(bad(name, &format!("{key}.position_mm"), "coordinates must be finite"));
+        }
+        match p.body {
+            Body::Humerus => humerus_points_mm.push(Vector3::from(p.position_mm)),
+            _ => {
+                if !humerus_points_mm.is_empty() {
+                    return Err(bad(
+                        name,
+                        &key,
+                        "a scapula/clavicle point after a humerus point: order via points from origin to insertion, \
+                         scapula side first (the path crosses the joint once)",
+                    ));
+                }
+                scapula_points_mm.push(point_on_scapula(name, &key, p)?);
+            }
+        }
+    }
+    if cfg.origin.body == Body::Humerus {
+        return Err(bad(name, "origin.body", "the origin must be on the scapula or the clavicle"));
+    }
+    if cfg.insertion.body != Body::Humerus {
+        return Err(bad(name, "insertion.body", "the insertion must be on the humerus"));
+    }
+    if cfg.wrap.len() > 1 {
+        return Err(bad(name, "wrap", "at most one wrap surface per unit (on the joint-crossing segment)"));
+    }
+    let wrap = match cfg.wrap.first() {
+        None => None,
+        Some(WrapConfig::HumeralHead { radius_offset_mm }) => {
+            if !radius_offset_mm.is_finite() {
+                return Err(bad(name, "wrap[0].radius_offset_mm", "must be finite"));
+            }
+            Some(WrapSurface::HumeralHead { radius_offset_mm: *radius_offset_mm })
+        }
+        Some(WrapConfig::Cylinder { body, centre_mm, axis, radius_mm, frame }) => {
+            if !(finite3(*centre_mm) && finite3(*axis)) {
+                return Err(bad(name, "wrap[0]", "centre_mm and axis must be finite"));
+            }
+            let a = Vector3::from(*axis);
+            if a.norm() < 1e-12 {
+                return Err(bad(name, "wrap[0].axis", "the axis must not be zero"));
+            }
+            if !(radius_mm.is_finite() && *radius_mm > 0.0) {
+                return Err(bad(name, "wrap[0].radius_mm", format!("{radius_mm} must be > 0")));
+            }
+            let c = Vector3::from(*centre_mm);
+            let (bone, centre, axis) = match (body, frame) {
+                (Body::Humerus, _) => (Bone::Humerus, c, a),
+                (Body::Scapula, PointFrame::Glenosim) => (Bone::Scapula, c, a),
+                (Body::Scapula, PointFrame::MoblArms) => (Bone::Scapula, scapula_point_from_mobl(c), scapula_vector_from_mobl(a)),
+                (Body::Scapula, PointFrame::Tsm) => (Bone::Scapula, scapula_point_from_tsm(c), scapula_vector_from_tsm(a)),
+                (Body::Clavicle, PointFrame::MoblArms) => (Bone::Scapula, clavicle_point_from_mobl(c), clavicle_vector_from_mobl(a)),
+                (Body::Clavicle, PointFrame::Glenosim | PointFrame::Tsm) => {
+                    return Err(bad(name, "wrap[0].frame", "clavicle surfaces need frame = \"mobl_arms\""))
+                }
+            };
+            Some(WrapSurface::Cylinder { bone, centre_mm: centre, axis: axis.normalize(), radius_mm: *radius_mm })
+        }
+    };
+    let positive = [
+        ("pcsa_cm2", cfg.pcsa_cm2),
+        ("specific_tension_n_per_cm2", cfg.specific_tension_n_per_cm2),
+        ("optimal_fibre_length_mm", cfg.optimal_fibre_length_mm),
+    ];
+    for (key, v) in positive {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad(name, key, format!("{v} must be a finite number > 0")));
+        }
+    }
+    if !(cfg.tendon_slack_length_mm.is_finite() && cfg.tendon_slack_length_mm >= 0.0) {
+        return Err(bad(name, "tendon_slack_length_mm", format!("{} must be ≥ 0", cfg.tendon_slack_length_mm)));
+    }
+    if !(cfg.pennation_deg.is_finite() && (0.0..90.0).contains(&cfg.pennation_deg)) {
+        return Err(bad(name, "pennation_deg", format!("{} must be in [0, 90)", cfg.pennation_deg)));
+    }
+    if let ForceLength::Thelen2003 { shape_factor } = cfg.force_length {
+        if !(shape_factor.is_finite() && shape_factor > 0.0) {
+            return Err(bad(name, "force_length.shape_factor", format!("{shape_factor} must be > 0")));
+        }
+    }
+    Ok(MuscleUnit {
+        name: name.to_string(),
+        scapula_points_mm,
+        humerus_points_mm,
+        wrap,
+        pcsa_cm2: cfg.pcsa_cm2,
+        specific_tension_n_per_cm2: cfg.specific_tension_n_per_cm2,
+        optimal_fibre_length_mm: cfg.optimal_fibre_length_mm,
+        tendon_slack_length_mm: cfg.tendon_slack_length_mm,
+        pennation_deg: cfg.pennation_deg,
+        force_length: cfg.force_length,
+        passive_force,
+    })
+}
+
+/// The units of a scenario: defaults and `[[muscle]]` tables merged, `remove` applied, built.
+pub fn muscle_units(muscles: &MusclesConfig, listed: &[MuscleUnitConfig]) -> Result<Vec<MuscleUnit>, MuscleConfigError> {
+    resolve_muscle_units(muscles, listed)?
+        .iter()
+        .map(|c| muscle_unit(c, muscles.passive_force))
+        .collect()
+}
+
+/// The default units (data/muscles_default.toml, the thoracoscapular-model set), passive force off.
+pub fn default_units() -> Result<Vec<MuscleUnit>, MuscleConfigError> {
+    muscle_units(&MusclesConfig::default(), &[])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn default_file_has_the_ten_units_in_order() {
+    fn default_file_has_the_eleven_tsm_units_in_order() {
         let units = default_muscles().unwrap();
+        let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "subscapularis_superior",
+                "subscapularis_middle",
+                "subscapularis_inferior",
+                "supraspinatus_anterior",
+                "supraspinatus_posterior",
+                "infraspinatus_superior",
+                "infraspinatus_inferior",
+                "teres_minor",
+                "deltoid_anterior",
+                "deltoid_middle",
+                "deltoid_posterior"
+            ]
+        );
+    }
+
+    #[test]
+    fn mobl_arms_set_keeps_its_ten_units() {
+        let cfg = MusclesConfig { set: MuscleSet::MoblArms, ..Default::default() };
+        let units = resolve_muscle_units(&cfg, &[]).unwrap();
         let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
         assert_eq!(
             names,
@@ -310,10 +511,10 @@ mod tests {
 
     #[test]
     fn remove_takes_units_out_and_unknown_names_are_errors() {
-        let cfg = MusclesConfig { remove: vec!["supraspinatus".into()], ..Default::default() };
+        let cfg = MusclesConfig { remove: vec!["supraspinatus_anterior".into()], ..Default::default() };
         let units = resolve_muscle_units(&cfg, &[]).unwrap();
-        assert_eq!(units.len(), 9);
-        assert!(units.iter().all(|u| u.name != "supraspinatus"));
+        assert_eq!(units.len(), 10);
+        assert!(units.iter().all(|u| u.name != "supraspinatus_anterior"));
         let cfg = MusclesConfig { remove: vec!["supraspinatis".into()], ..Default::default() };
         let e = resolve_muscle_units(&cfg, &[]).unwrap_err();
         assert!(e.to_string().contains("supraspinatis"), "{e}");
@@ -324,7 +525,7 @@ mod tests {
         let mut u = default_muscles().unwrap()[3].clone();
         u.pcsa_cm2 = 1.0;
         let units = resolve_muscle_units(&MusclesConfig::default(), &[u.clone()]).unwrap();
-        assert_eq!(units.len(), 10);
+        assert_eq!(units.len(), 11);
         assert_eq!(units[3], u);
         let e = resolve_muscle_units(&MusclesConfig::default(), &[u.clone(), u]).unwrap_err();
         assert!(matches!(e, MuscleConfigError::DuplicateName { .. }));
@@ -344,5 +545,22 @@ max_force = 3.0
 "#;
         let e = parse_muscle_tables(text, "test.toml").unwrap_err();
         assert!(e.to_string().contains("max_force") && e.to_string().contains("test.toml"), "{e}");
+    }
+
+    #[test]
+    fn bad_unit_tables_name_unit_and_key() {
+        let unit = |name: &str| default_muscles().unwrap().into_iter().find(|u| u.name == name).unwrap();
+        let mut cfg = unit("supraspinatus_anterior");
+        cfg.pcsa_cm2 = -1.0;
+        let e = muscle_unit(&cfg, false).unwrap_err().to_string();
+        assert!(e.contains("supraspinatus_anterior") && e.contains("pcsa_cm2"), "{e}");
+        let mut cfg = unit("deltoid_middle"); // one scapula via point
+        cfg.via[0].body = Body::Humerus;
+        cfg.via.push(cfg.origin.clone());
+        let e = muscle_unit(&cfg, false).unwrap_err().to_string();
+        assert!(e.contains("via[1]"), "{e}");
+        let mut cfg = unit("supraspinatus_anterior");
+        cfg.insertion.body = Body::Scapula;
+        assert!(muscle_unit(&cfg, false).unwrap_err().to_string().contains("insertion"));
     }
 }

@@ -1,42 +1,45 @@
 //! One pose of the abduction study: muscles, force sharing and contact coupled in one
 //! Newton–Raphson solve on the head-centre position c (scapula frame).
 //!
-//! At every iteration, from the current c: muscle paths and moment arms rᵢ(c), lines of
-//! action dᵢ(c) and force limits (`muscle`); the muscle forces f(c) from the sharing method,
-//! which imposes the moment equation R f + q = 0 (`sharing`); the contact force on the head
-//! F_c(c) and its stiffness (`contact`, glenoid frame, rotated here). The force equation of
-//! the humerus is the residual, and its tangent is exact:
+//! The force equation of the humerus is the residual; every part contributes its force on
+//! the humerus and that force's derivative with respect to c, and the assembler
+//! ([`evaluate_pose`]) sums them:
 //!
 //! ```text
-//! r(c)  = Σᵢ fᵢ dᵢ + Σ W + F_c                                   (N)
-//! ∂r/∂c = Σᵢ [ dᵢ (∂fᵢ/∂c)ᵀ + fᵢ ∂dᵢ/∂c ] − Qᵀ K_head Q           (N/mm)
+//! r(c)  = F_c + Σ W + Σᵢ fᵢ dᵢ                                   (N)
+//! ∂r/∂c = −Qᵀ K_head Q + 0 + Σᵢ [ dᵢ (∂fᵢ/∂c)ᵀ + fᵢ ∂dᵢ/∂c ]      (N/mm)
 //! ```
 //!
-//! ∂f/∂c comes from the sharing QP's KKT conditions with its active set held (three
-//! directional sensitivities along ∂R/∂c_k, ∂f_max/∂c_k); the external loads ride on the
-//! humerus, so their moment about c does not depend on c. Each muscle is thus a two-node
-//! element whose humerus node carries fᵢdᵢ and whose tangent −∂(fᵢdᵢ)/∂c has the geometric
-//! part −fᵢ∂dᵢ/∂c = (fᵢ/ℓ)(I − dᵢdᵢᵀ) on a straight segment, and the part from ∂fᵢ/∂c.
-//! Q maps scapula to glenoid axes.
+//! - contact (`contact::ContactState::force_and_stiffness_in`): the glenoid's force on the
+//!   head F_c and its stiffness, rotated from glenoid axes (Q maps scapula to glenoid axes);
+//! - external loads (`muscle::arm_load::resultant`): they ride on the humerus, so their force
+//!   does not change with c;
+//! - each muscle, a two-node element (`muscle::MuscleState::element_force`,
+//!   `element_tangent`), with its tension fᵢ = sharing + passive and ∂fᵢ/∂c from the sharing
+//!   QP's KKT conditions with the active set held ([`sharing_data`](super::sharing_data)).
+//!   The sharing imposes the moment equation R f + q = 0, so only the force equation is left.
+//!
+//! [`solve_pose`] hands this problem to the Newton driver ([`super::newton`]). The equations
+//! are those of docs/MODEL.md §9.
+
+use std::time::Instant;
 
 use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
 
 use crate::contact::{solve_contact, ContactError, ContactSettings, ContactState, SurfaceCompliance};
 use crate::geometry::frames::GlenoidFrame;
 use crate::geometry::ArmPose;
+use crate::mesh::generator::CapGeometry;
 use crate::muscle::{arm_load, evaluate_all, MuscleState, MuscleUnit};
-use crate::sharing::{
-    emg_sensitivity, share_emg, share_stress, stress_sensitivity, EmgProblem, QpAlgorithm, SharingError, SharingProblem,
-    SharingSolution, StabilityCone, UntrackedTreatment, DEFAULT_CONE_FACETS,
-};
-use crate::solve::NewtonSettings;
+use crate::sharing::{ConeShape, SharingError, SharingSolution, StabilityLimit, DEFAULT_CONE_FACETS, SOFT_ACTIVE_REL_CHANGE};
+use crate::solve::newton::{self, Evaluation, NewtonControl, NewtonError, NewtonProblem, NewtonRecord, NewtonSettings};
+use crate::solve::sharing_data::{share, SharingData};
 
-/// The sharing method of a pose, with its data at this pose.
-#[derive(Debug, Clone)]
-pub enum PoseSharing {
-    Stress { algorithm: QpAlgorithm },
-    Emg { algorithm: QpAlgorithm, targets: Vec<Option<f64>>, untracked: UntrackedTreatment },
-}
+pub use crate::solve::sharing_data::{CoContraction, PoseSharing};
+
+/// The record of a pose's solve: the driver's record, with the pose's active-set counters.
+pub type PoseRecord = NewtonRecord;
 
 /// Everything fixed at one pose.
 pub struct PoseInput<'a> {
@@ -44,15 +47,21 @@ pub struct PoseInput<'a> {
     pub pose: &'a ArmPose,
     pub frame: &'a GlenoidFrame,
     pub head_radius_mm: f64,
+    /// Radius of the glenoid's articular sphere, mm (for the seating predictor).
+    pub glenoid_radius_mm: f64,
     pub arm_mass_kg: f64,
     pub hand_load_n: f64,
     pub sharing: &'a PoseSharing,
-    /// Half-angle (degrees) of the glenohumeral stability cone imposed on the sharing, None for no cone:
-    /// the force the humerus pushes onto the glenoid, F = Σ fᵢdᵢ (active) + Σ W + Σ passiveᵢdᵢ, must point
-    /// into the glenoid within this angle of its normal (`sharing::StabilityCone`, 16 facets).
-    pub stability_cone_deg: Option<f64>,
-    /// Set by the caller to stop (Ctrl-C): checked before every Newton iteration.
-    pub cancel: Option<&'a std::sync::atomic::AtomicBool>,
+    /// The glenohumeral stability choice imposed on the sharing (`sharing::StabilityLimit`): none, a cone
+    /// of a chosen half-angle, the implant's rim, or the soft penalty on shear. The force the humerus
+    /// pushes onto the glenoid is F = Σ fᵢdᵢ (active) + Σ W + Σ passiveᵢdᵢ.
+    pub stability: StabilityLimit,
+    /// Co-contraction assumptions (model parameters): minimum activations and EMG bound factors.
+    pub co_contraction: &'a CoContraction,
+    /// The fail-fast rim check ([`rim_check`]): the implant's cap (its rim, glenoid axes) and
+    /// the margin past the rim allowed for edge loading (degrees); `None` skips the check (a
+    /// user mesh, whose rim is not an ellipse on a sphere, or `solver.fail_fast = false`).
+    pub rim_check: Option<(CapGeometry, f64)>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -71,6 +80,9 @@ pub struct PoseEvaluation {
     pub head_centre_mm: Vector3<f64>,
     pub muscles: Vec<MuscleState>,
     pub sharing: SharingSolution,
+    /// The stability limit decides the forces here: a hard row (cone or rim facet) is active, or the soft
+    /// criterion's penalty changes the forces by more than `sharing::SOFT_ACTIVE_REL_CHANGE`.
+    pub stability_active: bool,
     /// Total tension of each unit (active from the sharing + passive), N.
     pub forces_n: Vec<f64>,
     /// Contact state in the glenoid frame.
@@ -83,9 +95,90 @@ pub struct PoseEvaluation {
     pub residual_n: Vector3<f64>,
     /// ∂r/∂c, N/mm.
     pub jacobian_n_per_mm: Matrix3<f64>,
+    /// Wall time of this evaluation's sharing QP (with its sensitivities) and of its contact
+    /// solve (compliance blocks built on the way included), s.
+    pub sharing_s: f64,
+    pub contact_s: f64,
 }
 
-/// Evaluates the humerus at head centre `c` (scapula frame): sharing, contact, residual, tangent.
+/// One part's term of the humerus's force equation: its force on the humerus and the
+/// derivative of that force with respect to the head centre.
+#[derive(Debug, Clone, Copy)]
+pub struct Contribution {
+    pub force_n: Vector3<f64>,
+    pub tangent_n_per_mm: Matrix3<f64>,
+}
+
+/// r = Σ forces, ∂r/∂c = Σ tangents, summed in the order given.
+pub fn assemble(parts: &[Contribution]) -> (Vector3<f64>, Matrix3<f64>) {
+    parts.iter().fold((Vector3::zeros(), Matrix3::zeros()), |(r, j), p| (r + p.force_n, j + p.tangent_n_per_mm))
+}
+
+/// The muscle and load side of a pose at one head centre: everything but the contact.
+pub struct MuscleSide {
+    pub muscles: Vec<MuscleState>,
+    pub external_loads: Vec<(Vector3<f64>, Vector3<f64>)>,
+    pub sharing: SharingSolution,
+    /// Whether a stability limit shaped the forces (a hard row on its limit, or the soft penalty
+    /// moving them by more than `SOFT_ACTIVE_REL_CHANGE`).
+    pub stability_active: bool,
+    /// ∂fᵢ/∂c_k of the active forces (k = 0, 1, 2), the sharing's active set held.
+    pub d_active: [Vec<f64>; 3],
+    /// Total tension of each unit (active + passive), N.
+    pub forces_n: Vec<f64>,
+    /// Wall time of the sharing QP and its sensitivities, s.
+    pub sharing_s: f64,
+}
+
+impl MuscleSide {
+    /// Σ fᵢdᵢ + Σ W: the force of muscles and loads on the humerus, scapula frame, N.
+    pub fn resultant_n(&self) -> Vector3<f64> {
+        self.muscles.iter().zip(&self.forces_n).map(|(m, f)| m.element_force(*f)).sum::<Vector3<f64>>()
+            + arm_load::resultant(&self.external_loads)
+    }
+}
+
+/// Muscles (paths, moment arms), loads and the sharing QP at head centre `c` (scapula frame).
+pub fn muscle_side(input: &PoseInput, c: Vector3<f64>) -> Result<MuscleSide, PoseError> {
+    let muscles = evaluate_all(input.units, input.pose, c, input.head_radius_mm);
+    let external_loads = arm_load::external_loads(input.pose, c, input.arm_mass_kg, input.hand_load_n);
+    let t_sharing = Instant::now();
+    let data = SharingData::new(input.units, &muscles, &external_loads, c);
+    let axis = input.frame.normal().normalize();
+    // The implant's rim cone is built in glenoid axes and turned into the scapula frame.
+    let rim_edges: Vec<[f64; 3]> = match input.stability {
+        StabilityLimit::Implant { rim, margin_deg } => rim
+            .cone_edges(margin_deg, DEFAULT_CONE_FACETS)
+            .into_iter()
+            .map(|v| (input.frame.glenoid_to_scapula * Vector3::from(v)).into())
+            .collect(),
+        _ => Vec::new(),
+    };
+    let (cone, penalty) = match input.stability {
+        StabilityLimit::None => (None, None),
+        StabilityLimit::Cone { half_angle_deg } => {
+            (Some(data.stability_cone(axis, ConeShape::Circular { half_angle_deg, facets: DEFAULT_CONE_FACETS })), None)
+        }
+        StabilityLimit::Implant { .. } => (Some(data.stability_cone(axis, ConeShape::Polygon { edges: &rim_edges })), None),
+        StabilityLimit::Soft { shear_area_mm2 } => (None, Some(data.shear_penalty(axis, shear_area_mm2))),
+    };
+    let (sharing, d_active, free_forces) = share(input.sharing, &data, cone, penalty, input.co_contraction)?;
+    // A hard row on its limit, or the penalty moving the forces by more than SOFT_ACTIVE_REL_CHANGE.
+    let stability_active = match &free_forces {
+        Some(free) => {
+            let size = free.iter().map(|f| f * f).sum::<f64>().sqrt();
+            let change = free.iter().zip(&sharing.forces_n).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+            change > SOFT_ACTIVE_REL_CHANGE * size.max(f64::MIN_POSITIVE)
+        }
+        None => sharing.stability_active(),
+    };
+    let sharing_s = t_sharing.elapsed().as_secs_f64();
+    let forces_n: Vec<f64> = (0..muscles.len()).map(|i| sharing.forces_n[i] + muscles[i].passive_force_n).collect();
+    Ok(MuscleSide { muscles, external_loads, sharing, stability_active, d_active, forces_n, sharing_s })
+}
+
+/// Evaluates the humerus at head centre `c` (scapula frame): the parts (muscles with their
+/// sharing, loads, contact from `warm_active`), then their sum.
 pub fn evaluate_pose(
     input: &PoseInput,
     compliance: &mut SurfaceCompliance,
@@ -94,153 +187,186 @@ pub fn evaluate_pose(
     contact_settings: &ContactSettings,
 ) -> Result<PoseEvaluation, PoseError> {
     let c = head_centre_mm;
-    let muscles = evaluate_all(input.units, input.pose, c, input.head_radius_mm);
-    let external_loads = arm_load::external_loads(input.pose, c, input.arm_mass_kg, input.hand_load_n);
-    let n = muscles.len();
-    let moment_arms: Vec<[f64; 3]> = muscles.iter().map(|m| m.moment_arm_mm.into()).collect();
-    let pcsa_mm2: Vec<f64> = input.units.iter().map(|u| 100.0 * u.pcsa_cm2).collect();
-    let max_force: Vec<f64> = muscles.iter().map(|m| m.max_force_n).collect();
-    // Passive tension is known at c: its moment joins the external one.
-    let passive_moment: Vector3<f64> = muscles.iter().map(|m| m.moment_arm_mm * m.passive_force_n).sum();
-    let q = arm_load::moment_about(&external_loads, c) + passive_moment;
-    let external_moment_nmm: [f64; 3] = q.into();
+    let MuscleSide { muscles, external_loads, sharing, stability_active, d_active, forces_n, sharing_s } = muscle_side(input, c)?;
 
-    // Directional data of the sensitivities: ∂/∂c_k of moment arms, q (passive part) and limits.
-    let d_moment_arms = |k: usize| -> Vec<[f64; 3]> { muscles.iter().map(|m| m.d_moment_arm_dc.column(k).into_owned().into()).collect() };
-    let d_q = |k: usize| -> [f64; 3] {
-        muscles
-            .iter()
-            .map(|m| m.d_moment_arm_dc.column(k) * m.passive_force_n + m.moment_arm_mm * m.d_passive_force_dc[k])
-            .sum::<Vector3<f64>>()
-            .into()
-    };
-    let d_max_force = |k: usize| -> Vec<f64> { muscles.iter().map(|m| m.d_max_force_dc[k]).collect() };
-
-    // Stability cone: axis n (glenoid normal, towards the head), lines of action dᵢ(c), and the force
-    // not shared, F_other = Σ W + Σ passiveᵢ dᵢ. The loads ride on the humerus (constant in c), so
-    // ∂F_other/∂c_k = Σ (∂passiveᵢ/∂c_k dᵢ + passiveᵢ ∂dᵢ/∂c_k).
-    let lines_of_action: Vec<[f64; 3]> = muscles.iter().map(|m| m.line_of_action.into()).collect();
-    let other_force: Vector3<f64> = external_loads.iter().map(|(f, _)| f).sum::<Vector3<f64>>()
-        + muscles.iter().map(|m| m.line_of_action * m.passive_force_n).sum::<Vector3<f64>>();
-    let cone = input.stability_cone_deg.map(|deg| StabilityCone {
-        axis: input.frame.normal().normalize().into(),
-        half_angle_deg: deg,
-        facets: DEFAULT_CONE_FACETS,
-        lines_of_action: &lines_of_action,
-        other_force_n: other_force.into(),
-    });
-    let d_lines = |k: usize| -> Vec<[f64; 3]> {
-        if cone.is_none() {
-            return Vec::new();
-        }
-        muscles.iter().map(|m| m.d_line_of_action_dc.column(k).into_owned().into()).collect()
-    };
-    let d_other = |k: usize| -> [f64; 3] {
-        muscles
-            .iter()
-            .map(|m| m.line_of_action * m.d_passive_force_dc[k] + m.d_line_of_action_dc.column(k) * m.passive_force_n)
-            .sum::<Vector3<f64>>()
-            .into()
-    };
-
-    let (sharing, d_active): (SharingSolution, [Vec<f64>; 3]) = match input.sharing {
-        PoseSharing::Stress { algorithm } => {
-            let p = SharingProblem {
-                moment_arms_mm: &moment_arms,
-                external_moment_nmm,
-                pcsa_mm2: &pcsa_mm2,
-                max_force_n: &max_force,
-                stability: cone,
-            };
-            let sol = share_stress(&p, *algorithm)?;
-            let mut d = [Vec::new(), Vec::new(), Vec::new()];
-            for (k, dk) in d.iter_mut().enumerate() {
-                *dk = stress_sensitivity(&p, &sol, &d_moment_arms(k), d_q(k), &d_max_force(k), &d_lines(k), d_other(k))?;
-            }
-            (sol, d)
-        }
-        PoseSharing::Emg { algorithm, targets, untracked } => {
-            let p = EmgProblem {
-                moment_arms_mm: &moment_arms,
-                external_moment_nmm,
-                pcsa_mm2: &pcsa_mm2,
-                force_at_full_activation_n: &max_force,
-                target_activation: targets,
-                untracked: *untracked,
-                stability: cone,
-            };
-            let sol = share_emg(&p, *algorithm)?;
-            let mut d = [Vec::new(), Vec::new(), Vec::new()];
-            for (k, dk) in d.iter_mut().enumerate() {
-                *dk = emg_sensitivity(&p, &sol, &d_moment_arms(k), d_q(k), &d_max_force(k), &d_lines(k), d_other(k))?;
-            }
-            (sol, d)
-        }
-    };
-    let forces_n: Vec<f64> = (0..n).map(|i| sharing.forces_n[i] + muscles[i].passive_force_n).collect();
-
-    // Contact, in the glenoid frame.
-    let q_rot = input.frame.glenoid_to_scapula;
+    let t_contact = Instant::now();
     let c_glenoid = input.frame.point_to_glenoid(c);
     let contact = solve_contact(compliance, c_glenoid, input.head_radius_mm, warm_active, contact_settings)?;
-    let contact_force_on_head_n = q_rot * contact.force_on_head_n();
-    let k_head_scapula = q_rot.matrix() * contact.stiffness_n_per_mm() * q_rot.matrix().transpose();
+    let (contact_force_on_head_n, k_head) = contact.force_and_stiffness_in(&input.frame.glenoid_to_scapula);
+    let contact_s = t_contact.elapsed().as_secs_f64();
 
-    let mut residual = contact_force_on_head_n + external_loads.iter().map(|(f, _)| f).sum::<Vector3<f64>>();
-    let mut jacobian = -k_head_scapula;
-    for (i, m) in muscles.iter().enumerate() {
-        residual += m.line_of_action * forces_n[i];
+    let mut parts = vec![
+        Contribution { force_n: contact_force_on_head_n, tangent_n_per_mm: -k_head },
+        Contribution { force_n: arm_load::resultant(&external_loads), tangent_n_per_mm: Matrix3::zeros() },
+    ];
+    parts.extend(muscles.iter().enumerate().map(|(i, m)| {
         let df_dc = Vector3::new(d_active[0][i], d_active[1][i], d_active[2][i]) + m.d_passive_force_dc;
-        jacobian += m.line_of_action * df_dc.transpose() + m.d_line_of_action_dc * forces_n[i];
-    }
+        Contribution { force_n: m.element_force(forces_n[i]), tangent_n_per_mm: m.element_tangent(forces_n[i], df_dc) }
+    }));
+    let (residual_n, jacobian_n_per_mm) = assemble(&parts);
     Ok(PoseEvaluation {
         head_centre_mm: c,
         muscles,
         sharing,
+        stability_active,
         forces_n,
         contact,
         contact_force_on_head_n,
         external_loads,
-        residual_n: residual,
-        jacobian_n_per_mm: jacobian,
+        residual_n,
+        jacobian_n_per_mm,
+        sharing_s,
+        contact_s,
     })
-}
-
-/// Record of one pose's Newton iteration.
-#[derive(Debug, Clone, Default, serde::Serialize)]
-pub struct PoseRecord {
-    pub converged: bool,
-    pub iterations: usize,
-    pub residual_history_n: Vec<f64>,
-    pub increment_history_mm: Vec<f64>,
-    pub line_search_cuts: usize,
-    /// Iterations in which the muscles at their bounds or the contact nodes changed: where
-    /// the tangent jumps.
-    pub sharing_active_set_changes: usize,
-    pub contact_active_set_changes: usize,
-    /// Why the iteration stopped without converging, if it did.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub stop_reason: Option<String>,
 }
 
 impl PoseEvaluation {
     /// Σ fᵢdᵢ + Σ W: what the glenoid must balance, scapula frame, N.
     pub fn muscle_and_load_resultant_n(&self) -> Vector3<f64> {
-        self.muscles.iter().zip(&self.forces_n).map(|(m, f)| m.line_of_action * *f).sum::<Vector3<f64>>()
-            + self.external_loads.iter().map(|(f, _)| f).sum::<Vector3<f64>>()
+        self.muscles.iter().zip(&self.forces_n).map(|(m, f)| m.element_force(*f)).sum::<Vector3<f64>>()
+            + arm_load::resultant(&self.external_loads)
+    }
+
+    /// Absolute force scale of the tolerance: the largest force acting on the humerus, never
+    /// below 1 N.
+    fn force_scale_n(&self) -> f64 {
+        let muscle_max = self.forces_n.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+        let load: f64 = self.external_loads.iter().map(|(f, _)| f.norm()).sum();
+        muscle_max.max(load).max(self.contact_force_on_head_n.norm()).max(1.0)
     }
 }
 
-/// Absolute force tolerance of a pose: the relative tolerance times the largest force
-/// acting on the humerus, never below 1e-9 N.
-fn force_scale(e: &PoseEvaluation) -> f64 {
-    let muscle_max = e.forces_n.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
-    let load: f64 = e.external_loads.iter().map(|(f, _)| f.norm()).sum();
-    muscle_max.max(load).max(e.contact_force_on_head_n.norm()).max(1.0)
+/// Active sets of a pose whose changes the record counts.
+const SHARING_CHANGES: &str = "sharing_active_set_changes";
+const CONTACT_CHANGES: &str = "contact_active_set_changes";
+pub const POSE_ACTIVE_SETS: &[&str] = &[SHARING_CHANGES, CONTACT_CHANGES];
+
+/// Length of the step along the residual taken while the head has too little contact for a
+/// tangent, mm: small against the approach (~0.1 mm) so the head enters the glenoid gently.
+const POSE_FALLBACK_STEP_MM: f64 = 0.02;
+
+/// Approach of the seated head in the predictor, mm: a light contact, a few contact nodes.
+const SEATING_APPROACH_MM: f64 = 0.02;
+
+/// Margin past the rim's angle allowed by the fail-fast check, degrees. Measured (README,
+/// "Where the time goes"): on the default implant (rim 30°) no converged pose had its
+/// resultant beyond 25.7°, with or without the stability cone, and the angle at the rigid
+/// seat matched the converged one within 0.25°; poses at 30.8° and 31.8° did not converge.
+/// One degree covers four times the seat's error and what the elastic rim edge adds.
+pub const DEFAULT_RIM_MARGIN_DEG: f64 = 1.0;
+
+/// A step between poses is large when the rigid seat of the new pose is farther than this
+/// from the previous pose's head centre, mm: the `auto` predictor then starts from the seat.
+/// Measured on the default study (README, "Where the time goes"): from the previous centre,
+/// Newton converged directly for moves up to 0.5 mm and wandered (building compliance over
+/// much of the surface) before a retry from the seat for moves of 0.85 mm and more.
+pub const LARGE_STEP_MM: f64 = 0.5;
+
+/// Fixed-point steps of the rigid seat ([`rigid_seat`]): the resultant's direction changes
+/// by well under a degree after the first step, since it depends weakly on c.
+pub const SEAT_ITERATIONS: usize = 3;
+
+/// Where one pose's time went: wall time and counts of its phases. The Newton iterations and
+/// line-search cuts are in the pose's [`NewtonRecord`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseProfile {
+    /// Wall time of the pose: predictor, rim check, Newton runs, s.
+    pub wall_s: f64,
+    /// Residual evaluations (each a sharing QP and a contact solve): Newton iterates and
+    /// line-search trials of every run.
+    pub evaluations: usize,
+    /// Sharing QPs solved (evaluations + the predictor's sharing-only steps) and their time
+    /// (with the KKT sensitivities), s.
+    pub sharing_qps: usize,
+    pub sharing_s: f64,
+    /// Contact solves (one per evaluation) and their time without compliance building, s.
+    pub contact_solves: usize,
+    pub contact_s: f64,
+    /// Compliance blocks built during this pose (one batch solve with the factor each) and
+    /// their wall time, s.
+    pub compliance_blocks: usize,
+    pub compliance_s: f64,
 }
 
-/// Solves the humerus's equilibrium at one pose from the head centre `start_mm`.
-/// Returns the last evaluation and the record; `record.converged` says whether it is a solution.
+/// The pose as a problem for the Newton driver.
+struct PoseProblem<'a, 'c> {
+    input: &'a PoseInput<'a>,
+    compliance: &'a mut SurfaceCompliance<'c>,
+    /// Contact active set the first evaluation of a run starts from.
+    warm_active: Vec<usize>,
+    contact_settings: &'a ContactSettings,
+    profile: &'a mut PoseProfile,
+}
+
+impl NewtonProblem<3> for PoseProblem<'_, '_> {
+    type Data = PoseEvaluation;
+    type Error = PoseError;
+
+    fn evaluate(&mut self, c: &Vector3<f64>, previous: Option<&PoseEvaluation>) -> Result<Evaluation<3, PoseEvaluation>, PoseError> {
+        let warm = previous.map_or(&self.warm_active, |e| &e.contact.active);
+        let e = evaluate_pose(self.input, self.compliance, *c, warm, self.contact_settings)?;
+        self.profile.evaluations += 1;
+        self.profile.sharing_qps += 1;
+        self.profile.sharing_s += e.sharing_s;
+        self.profile.contact_solves += 1;
+        self.profile.contact_s += e.contact_s;
+        Ok(Evaluation {
+            residual: e.residual_n,
+            // Fewer than three contact nodes cannot hold the head in three directions.
+            tangent: (e.contact.active.len() >= 3).then_some(e.jacobian_n_per_mm),
+            residual_scale_n: e.force_scale_n(),
+            data: e,
+        })
+    }
+
+    /// The head is pushed by r: let it move along r into the glenoid.
+    fn fallback_step(&self, at: &Evaluation<3, PoseEvaluation>) -> Vector3<f64> {
+        at.residual.normalize() * POSE_FALLBACK_STEP_MM
+    }
+
+    fn active_set_names(&self) -> &'static [&'static str] {
+        POSE_ACTIVE_SETS
+    }
+
+    fn changed_active_sets(&self, before: &PoseEvaluation, after: &PoseEvaluation) -> Vec<&'static str> {
+        let mut changed = Vec::new();
+        if after.sharing.active_lower != before.sharing.active_lower
+            || after.sharing.active_upper != before.sharing.active_upper
+            || after.sharing.active_facets != before.sharing.active_facets
+        {
+            changed.push(SHARING_CHANGES);
+        }
+        if after.contact.active != before.contact.active {
+            changed.push(CONTACT_CHANGES);
+        }
+        changed
+    }
+
+    /// Newton can stall where the sharing's active set (bounds, cone facets) flips between
+    /// iterates: restart from the head seated along the resultant, with a cold contact set.
+    fn restart(&mut self, last: &PoseEvaluation) -> Result<Option<Vector3<f64>>, PoseError> {
+        self.warm_active.clear();
+        let start = match rigid_seat(self.input, last.head_centre_mm) {
+            Ok(seat) => {
+                self.profile.sharing_qps += seat.sharing_qps;
+                self.profile.sharing_s += seat.sharing_s;
+                seat.head_centre_mm
+            }
+            Err(_) => last.head_centre_mm,
+        };
+        Ok(Some(start))
+    }
+}
+
+/// An empty record of a pose that was not solved, with the pose's counters at zero.
+pub fn unsolved_record() -> NewtonRecord {
+    NewtonRecord::with_active_sets(POSE_ACTIVE_SETS)
+}
+
+/// Solves the humerus's equilibrium at one pose from the head centre `start_mm` and the
+/// contact set `warm_active`. Returns the last evaluation and the record;
+/// `record.converged` says whether it is a solution. `control` carries the stop flag and
+/// whether to retry once from the seating predictor.
 pub fn solve_pose(
     input: &PoseInput,
     compliance: &mut SurfaceCompliance,
@@ -248,73 +374,146 @@ pub fn solve_pose(
     warm_active: &[usize],
     contact_settings: &ContactSettings,
     settings: &NewtonSettings,
-) -> Result<(PoseEvaluation, PoseRecord), PoseError> {
-    let mut record = PoseRecord::default();
-    let mut current = evaluate_pose(input, compliance, start_mm, warm_active, contact_settings)?;
-    record.residual_history_n.push(current.residual_n.norm());
-    let mut failed_line_searches = 0;
-    for _ in 0..settings.max_iterations {
-        if input.cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
-            return Err(PoseError::Cancelled);
-        }
-        record.iterations += 1;
-        let r = current.residual_n;
-        // Without enough contact the tangent is singular: the head is pushed by r, so let it
-        // move along r into the glenoid by a small step.
-        let step = match current.jacobian_n_per_mm.try_inverse() {
-            Some(j_inv) if current.contact.active.len() >= 3 => -(j_inv * r),
-            _ => r.normalize() * 0.02,
-        };
-        let mut alpha = 1.0;
-        let mut trial;
-        loop {
-            trial = evaluate_pose(input, compliance, current.head_centre_mm + step * alpha, &current.contact.active, contact_settings)?;
-            if trial.residual_n.norm() < (1.0 - 1e-4 * alpha) * r.norm() {
-                failed_line_searches = 0;
-                break;
-            }
-            if alpha < 1e-3 {
-                failed_line_searches += 1;
-                break;
-            }
-            alpha *= 0.5;
-            record.line_search_cuts += 1;
-        }
-        // Twice in a row no step along the Newton direction reduces the imbalance: there is
-        // no equilibrium nearby (typically the muscles push the head out of the cavity).
-        if failed_line_searches >= 2 {
-            record.stop_reason = Some(format!(
-                "no step reduces the force imbalance ({:.3} N) any more: no equilibrium near this head position",
-                current.residual_n.norm()
-            ));
-            break;
-        }
-        if trial.contact.active != current.contact.active {
-            record.contact_active_set_changes += 1;
-        }
-        if trial.sharing.active_lower != current.sharing.active_lower
-            || trial.sharing.active_upper != current.sharing.active_upper
-            || trial.sharing.active_facets != current.sharing.active_facets
-        {
-            record.sharing_active_set_changes += 1;
-        }
-        let increment = (step * alpha).norm();
-        current = trial;
-        record.residual_history_n.push(current.residual_n.norm());
-        record.increment_history_mm.push(increment);
-        if current.residual_n.norm() <= settings.force_tolerance * force_scale(&current)
-            && increment <= settings.increment_tolerance_mm
-        {
-            record.converged = true;
-            break;
-        }
-        // Stagnation: Newton near a solution gains orders of magnitude in a few steps; less
-        // than a halving over five iterations means a kink (an active set flipping) holds it.
-        let h = &record.residual_history_n;
-        if h.len() > 8 && h[h.len() - 1] > 0.5 * h[h.len() - 6] {
-            record.stop_reason = Some(format!("stagnated at {:.3} N of force imbalance", current.residual_n.norm()));
-            break;
-        }
+    control: NewtonControl,
+) -> Result<(PoseEvaluation, NewtonRecord), PoseError> {
+    solve_pose_profiled(input, compliance, start_mm, warm_active, contact_settings, settings, control, &mut PoseProfile::default())
+}
+
+/// [`solve_pose`], adding what it spent to `profile` (its wall time included).
+#[allow(clippy::too_many_arguments)]
+pub fn solve_pose_profiled(
+    input: &PoseInput,
+    compliance: &mut SurfaceCompliance,
+    start_mm: Vector3<f64>,
+    warm_active: &[usize],
+    contact_settings: &ContactSettings,
+    settings: &NewtonSettings,
+    control: NewtonControl,
+    profile: &mut PoseProfile,
+) -> Result<(PoseEvaluation, NewtonRecord), PoseError> {
+    let t0 = Instant::now();
+    let (blocks0, compliance_s0) = (compliance.blocks_built, compliance.solve_s);
+    let outcome = {
+        let mut problem = PoseProblem { input, compliance: &mut *compliance, warm_active: warm_active.to_vec(), contact_settings, profile: &mut *profile };
+        newton::solve(&mut problem, start_mm, settings, control)
+    };
+    let compliance_s = compliance.solve_s - compliance_s0;
+    profile.compliance_blocks += compliance.blocks_built - blocks0;
+    profile.compliance_s += compliance_s;
+    // Compliance is built inside contact solves: count it once, under compliance.
+    profile.contact_s -= compliance_s;
+    profile.wall_s += t0.elapsed().as_secs_f64();
+    match outcome {
+        Ok(s) => Ok((s.evaluation.data, s.record)),
+        Err(NewtonError::Cancelled) => Err(PoseError::Cancelled),
+        Err(NewtonError::Problem(e)) => Err(e),
     }
-    Ok((current, record))
+}
+
+/// The head seated rigidly along the resultant: c and the muscle + load resultant there.
+#[derive(Debug, Clone)]
+pub struct RigidSeat {
+    /// Head centre, scapula frame, mm.
+    pub head_centre_mm: Vector3<f64>,
+    /// Σ fᵢdᵢ + Σ W at that centre, scapula frame, N.
+    pub resultant_n: Vector3<f64>,
+    /// False when the resultant pulls the head out of the glenoid (F·n ≥ 0): the iteration
+    /// stopped there, at the last centre.
+    pub presses_in: bool,
+    /// Sharing QPs solved and their time, s.
+    pub sharing_qps: usize,
+    pub sharing_s: f64,
+}
+
+/// Predictor from the sharing alone (no contact solve): in a sphere-in-sphere joint the
+/// contact force passes through the head centre and the glenoid's centre of curvature C, so
+/// at equilibrium the head sits at
+///
+/// ```text
+/// c = C + (R_glenoid − R_head + δ)·F̂(c)
+/// ```
+///
+/// F̂ the direction of the muscle + load resultant on the humerus (towards the glenoid) and δ
+/// a small approach ([`SEATING_APPROACH_MM`]). [`SEAT_ITERATIONS`] fixed-point steps from
+/// `start`; the resultant is returned at the final centre (docs/MODEL.md §9, Predictor).
+pub fn rigid_seat(input: &PoseInput, start: Vector3<f64>) -> Result<RigidSeat, PoseError> {
+    let glenoid_radius_mm = input.glenoid_radius_mm;
+    let centre_of_curvature = input.frame.point_to_scapula(Vector3::new(0.0, 0.0, glenoid_radius_mm));
+    let mut seat = RigidSeat { head_centre_mm: start, resultant_n: Vector3::zeros(), presses_in: false, sharing_qps: 0, sharing_s: 0.0 };
+    let at = |seat: &mut RigidSeat| -> Result<(), PoseError> {
+        let side = muscle_side(input, seat.head_centre_mm)?;
+        seat.sharing_qps += 1;
+        seat.sharing_s += side.sharing_s;
+        seat.resultant_n = side.resultant_n();
+        // The resultant must press the head into the glenoid (against its outward normal).
+        seat.presses_in = seat.resultant_n.norm() > 0.0 && seat.resultant_n.dot(&input.frame.normal()) < 0.0;
+        Ok(())
+    };
+    at(&mut seat)?;
+    for _ in 0..SEAT_ITERATIONS {
+        if !seat.presses_in {
+            break;
+        }
+        seat.head_centre_mm =
+            centre_of_curvature + seat.resultant_n.normalize() * (glenoid_radius_mm - input.head_radius_mm + SEATING_APPROACH_MM);
+        at(&mut seat)?;
+    }
+    Ok(seat)
+}
+
+/// Predictor for a pose without a neighbour: [`rigid_seat`]'s head centre, or `start` if the
+/// sharing fails there.
+pub fn seat_along_resultant(input: &PoseInput, start: Vector3<f64>) -> Vector3<f64> {
+    rigid_seat(input, start).map_or(start, |s| s.head_centre_mm)
+}
+
+/// The resultant at the rigid seat against the rim (glenoid axes, degrees).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RimCheck {
+    /// Angle of the resultant from the glenoid's inward normal −n, degrees (> 90 when it pulls
+    /// the head out).
+    pub angle_deg: f64,
+    /// The rim's polar angle θ_rim at the resultant's azimuth, degrees.
+    pub rim_deg: f64,
+    /// The resultant's azimuth in the glenoid plane (from anterior towards superior), degrees.
+    pub azimuth_deg: f64,
+    /// Shear over compression of the resultant in glenoid axes (tan of `angle_deg`).
+    pub shear_over_compression: f64,
+    /// Margin past the rim allowed for edge loading, degrees.
+    pub margin_deg: f64,
+}
+
+impl RimCheck {
+    /// True when the resultant points past the rim by more than the margin.
+    pub fn beyond_rim(&self) -> bool {
+        self.angle_deg > self.rim_deg + self.margin_deg
+    }
+}
+
+impl std::fmt::Display for RimCheck {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "muscles + loads at the rigidly seated head point {:.1}° from the glenoid normal (shear/compression {:.2}) at azimuth {:.0}°, where the rim allows {:.1}° (+ {:.1}° for edge loading): no equilibrium, the head would dislocate",
+            self.angle_deg, self.shear_over_compression, self.azimuth_deg, self.rim_deg, self.margin_deg
+        )
+    }
+}
+
+/// The resultant of [`rigid_seat`] against the rim cone of `cap` (docs/MODEL.md §8): a
+/// frictionless sphere in a spherical cavity feels nodal forces along the cavity's normals,
+/// so the contact resultant lies in the cone of surface normals within the rim, and a muscle
+/// + load resultant outside it (by more than `margin_deg`, what the elastic rim edge lets the
+/// force tilt past the rim normal) has no equilibrium near the seat.
+pub fn rim_check(input: &PoseInput, seat: &RigidSeat, cap: &CapGeometry, margin_deg: f64) -> RimCheck {
+    let g = input.frame.vector_to_glenoid(seat.resultant_n);
+    let (angle_deg, rim_deg) = cap.angle_and_rim_deg(g.into());
+    let shear = (g.x * g.x + g.y * g.y).sqrt();
+    RimCheck {
+        angle_deg,
+        rim_deg,
+        azimuth_deg: g.y.atan2(g.x).to_degrees(),
+        shear_over_compression: if -g.z > 0.0 { shear / -g.z } else { f64::INFINITY },
+        margin_deg,
+    }
 }

@@ -1,6 +1,9 @@
 //! The abduction study: the arm swept through its elevation angles, each force-sharing
 //! method over the same poses, every pose solved by `solve::pose` from its neighbour's
-//! solution (continuation). Owns input checks that must pass before any solve (rhythm range,
+//! solution (continuation; from the rigid seat instead when the step is large, `[solver]
+//! predictor`), after the fail-fast rim check at the rigid seat (`[solver] fail_fast`,
+//! docs/MODEL.md §9), retried once from the seating predictor if it does not converge
+//! (the driver's `Retry::OnceFromRestart`). Owns input checks that must pass before any solve (rhythm range,
 //! muscle names, EMG columns and coverage), the sweep loop, the status of each pose and the
 //! per-pose quantities reported.
 //!
@@ -15,17 +18,21 @@ use std::time::Instant;
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::contact::{ContactSettings, SurfaceCompliance};
+use crate::contact::ContactSettings;
 use crate::geometry::{ArmPose, GlenoidFrame, Kinematics, GRAVITY_M_PER_S2};
-use crate::muscle::unit::units_from_config;
+use crate::input::emg_table::EmgTable;
 use crate::muscle::MuscleUnit;
-use crate::scenario::{EmgOutsideRange, LoadedScenario, SharingAlgorithm, SharingMethod, UntrackedMuscles};
-use crate::sharing::emg_table::EmgTable;
-use crate::sharing::{QpAlgorithm, SharingError, UntrackedTreatment};
-use crate::solve::pose::{solve_pose, PoseError, PoseInput, PoseRecord, PoseSharing};
-use crate::solve::NewtonSettings;
+use crate::scenario::muscles::muscle_units;
+use crate::scenario::LoadedScenario;
+use crate::sharing::settings::{EmgOutsideRange, SharingMethod, SharingSettings};
+use crate::sharing::{ImplantRim, SharingError, StabilityLimit};
+use crate::solve::newton::Retry;
+use crate::scenario::Predictor;
+use crate::solve::pose::{rigid_seat, rim_check, solve_pose_profiled, unsolved_record, CoContraction, PoseError, PoseInput, PoseProfile, PoseSharing, LARGE_STEP_MM};
+use crate::solve::{NewtonControl, NewtonRecord, NewtonSettings};
 
-use super::{contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
+use super::profile::SweepProfile;
+use super::{cap_geometry, contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
 
 /// Fraction of body mass in the whole arm (Winter 2005; `reference/arm_inertia.csv`).
 pub const ARM_MASS_FRACTION: f64 = 0.050;
@@ -41,6 +48,31 @@ pub enum PoseStatus {
     Infeasible,
     /// The contact or the sharing solver failed for another reason (message given).
     Failed,
+    /// The muscle + load resultant at the rigidly seated head points past the rim (the
+    /// fail-fast check, `solver.fail_fast`): no equilibrium near, no Newton iteration run.
+    BeyondRim,
+}
+
+impl PoseStatus {
+    /// The status as written in the result files.
+    pub fn name(self) -> &'static str {
+        match self {
+            PoseStatus::Converged => "converged",
+            PoseStatus::NotConverged => "not_converged",
+            PoseStatus::Infeasible => "infeasible",
+            PoseStatus::Failed => "failed",
+            PoseStatus::BeyondRim => "beyond_rim",
+        }
+    }
+}
+
+/// The resultant at the rigid seat against the rim, as reported per pose (degrees).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct RimResult {
+    /// Angle of the muscle + load resultant from the glenoid's inward normal.
+    pub angle_deg: f64,
+    /// The rim's angle at the resultant's azimuth.
+    pub rim_deg: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -74,7 +106,12 @@ pub struct PoseResult {
     pub status: PoseStatus,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub message: Option<String>,
-    pub record: PoseRecord,
+    pub record: NewtonRecord,
+    /// Where the pose's time went.
+    pub profile: PoseProfile,
+    /// The fail-fast rim check at the rigid seat, when it ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rim_check: Option<RimResult>,
     /// Head centre, scapula frame, mm.
     pub head_centre_mm: [f64; 3],
     /// Head translation from its seated position, glenoid frame: [AP, SI, normal], mm.
@@ -88,6 +125,14 @@ pub struct PoseResult {
     /// Centre of pressure on the glenoid, glenoid frame, mm.
     pub centre_of_pressure_mm: [f64; 3],
     pub touches_rim: bool,
+    /// A hard stability row (cone or rim facet) is active at the solution: the joint force sits on the
+    /// limit, so the head position is held by the constraint, not predicted by the muscles alone.
+    pub stability_active: bool,
+    /// Angle between the joint force (muscles + loads on the humerus) and the inward glenoid normal, degrees.
+    pub joint_force_angle_deg: f64,
+    /// The angle the glenoid allows the joint force in its direction, degrees: the cone's half-angle for
+    /// `cone`, the rim angle θ_rim − margin for `implant`, the rim angle θ_rim itself for `none`.
+    pub allowed_angle_deg: f64,
     pub muscles: Vec<MuscleResult>,
     pub external_loads: Vec<LoadResult>,
     /// Contact pressure of every articular node (glenoid mesh node order), MPa, for ParaView.
@@ -114,6 +159,8 @@ pub struct AbductionResult {
     pub sweep_s: f64,
     pub compliance_solves: usize,
     pub total_s: f64,
+    /// Where the time went, per phase.
+    pub profile: SweepProfile,
 }
 
 impl AbductionResult {
@@ -126,28 +173,37 @@ impl AbductionResult {
 /// before the mesh is built or any pose is solved.
 pub struct AbductionSetup {
     pub units: Vec<MuscleUnit>,
+    pub sharing: SharingSettings,
     pub poses: Vec<ArmPose>,
     pub frame: GlenoidFrame,
     pub kinematics: Kinematics,
     pub emg: Option<EmgTable>,
+    /// Minimum activations by unit (the scenario's co-contraction assumptions) and EMG bound factors.
+    pub co_contraction: CoContraction,
+    /// The same for the EMG method, with `[sharing.emg.min_activation_by_unit]` and the bound factors.
+    pub co_contraction_emg: CoContraction,
+    pub stability: StabilityLimit,
+    pub rim: ImplantRim,
 }
 
 pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     let s = &loaded.scenario;
     let file = loaded.path.display().to_string();
-    let kinematics = Kinematics::from_config(&s.kinematics, &loaded.base_dir())
-        .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
+    let kinematics =
+        s.kinematics.kinematics(&loaded.base_dir()).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let poses = kinematics.poses().map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let units =
-        units_from_config(&s.muscles, &s.muscle).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
+        muscle_units(&s.muscles, &s.muscle).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let frame = GlenoidFrame::new(s.implant.version_deg, s.implant.inclination_deg)
         .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
-    let emg = match (&s.sharing.emg, s.sharing.methods.contains(&SharingMethod::Emg)) {
+    let rim = ImplantRim { glenoid_radius_mm: s.implant.glenoid_radius_mm, rim_si_mm: s.implant.rim_si_mm, rim_ap_mm: s.implant.rim_ap_mm };
+    let sharing = s.sharing.settings(rim);
+    let emg = match (&s.sharing.emg, sharing.methods.contains(&SharingMethod::Emg)) {
         (Some(spec), true) => {
             let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
             let table = EmgTable::read_path(loaded.resolve(&spec.file), &names)
                 .map_err(|e| StudyError::Input { file: file.clone(), message: format!("sharing.emg.file: {e}") })?;
-            if spec.outside_range == EmgOutsideRange::Error {
+            if sharing.emg.outside_range == EmgOutsideRange::Error {
                 let (from, to) = (kinematics.elevations_deg[0], *kinematics.elevations_deg.last().unwrap_or(&0.0));
                 table.check_covers(from, to).map_err(|e| StudyError::Input {
                     file: file.clone(),
@@ -158,14 +214,45 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
         }
         _ => None,
     };
-    Ok(AbductionSetup { units, poses, frame, kinematics, emg })
+    let sh = &s.sharing;
+    let empty = std::collections::BTreeMap::new();
+    let emg_by_unit = sh.emg.as_ref().map_or(&empty, |e| &e.min_activation_by_unit);
+    for (key, table) in [("sharing.min_activation_by_unit", &sh.min_activation_by_unit), ("sharing.emg.min_activation_by_unit", emg_by_unit)] {
+        if let Some(name) = table.keys().find(|n| !units.iter().any(|u| &u.name == *n)) {
+            let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
+            return Err(StudyError::Input {
+                file,
+                message: format!("{key}.{name}: no muscle unit is called \"{name}\" (units: {})", names.join(", ")),
+            });
+        }
+    }
+    // every method: [sharing] min_activation, overridden by unit; the EMG method: the larger of that
+    // and [sharing.emg.min_activation_by_unit]
+    let general: Vec<f64> =
+        units.iter().map(|u| sh.min_activation_by_unit.get(&u.name).copied().unwrap_or(sh.min_activation)).collect();
+    let emg_only: Vec<f64> =
+        units.iter().zip(&general).map(|(u, &g)| emg_by_unit.get(&u.name).map_or(g, |&e| e.max(g))).collect();
+    let none_if_zero = |v: Vec<f64>| if v.iter().all(|&a| a == 0.0) { Vec::new() } else { v };
+    let co_contraction = CoContraction { min_activation: none_if_zero(general), emg_bounds_factor: None };
+    let co_contraction_emg = CoContraction {
+        min_activation: none_if_zero(emg_only),
+        emg_bounds_factor: sh.emg.as_ref().and_then(|e| e.bounds_factor),
+    };
+    let stability = sharing.stability;
+    Ok(AbductionSetup { units, sharing, poses, frame, kinematics, emg, co_contraction, co_contraction_emg, stability, rim })
 }
 
-fn qp_algorithm(a: SharingAlgorithm) -> QpAlgorithm {
-    match a {
-        SharingAlgorithm::NullSpace => QpAlgorithm::NullSpace,
-        SharingAlgorithm::Direct => QpAlgorithm::Direct,
-    }
+/// The joint force's angle from the inward normal and the angle the glenoid allows in its direction
+/// (degrees; see [`PoseResult::allowed_angle_deg`]); `force_glenoid_n` in glenoid axes.
+fn angle_against_limit(setup: &AbductionSetup, force_glenoid_n: Vector3<f64>) -> (f64, f64) {
+    let (angle, rim_deg) = setup.rim.angle_and_rim_deg(force_glenoid_n.into());
+    let allowed = match setup.stability {
+        StabilityLimit::None => rim_deg,
+        StabilityLimit::Cone { half_angle_deg } => half_angle_deg,
+        StabilityLimit::Implant { margin_deg, .. } => rim_deg - margin_deg,
+        StabilityLimit::Soft { .. } => rim_deg,
+    };
+    (angle, allowed)
 }
 
 /// What the caller of a sweep can do while it runs: be told of each pose solved (a progress
@@ -217,14 +304,14 @@ pub fn run_abduction_on(
         force_tolerance: s.solver.force_tolerance,
         increment_tolerance_mm: s.solver.increment_tolerance_mm,
     };
-    let algorithm = qp_algorithm(s.sharing.algorithm);
+    let algorithm = setup.sharing.algorithm;
     let unit_names: Vec<String> = setup.units.iter().map(|u| u.name.clone()).collect();
     let mut compliance = prepared.compliance();
     let seated = setup.frame.seated_head_centre_mm(head_radius_mm);
     let t_sweep = Instant::now();
     let mut poses = Vec::new();
     let mut emg_units = Vec::new();
-    for method in &s.sharing.methods {
+    for method in &setup.sharing.methods {
         // The first pose starts from the seated head pressed 0.02 mm into the glenoid.
         let mut start = seated - setup.frame.normal() * 0.02;
         let mut warm: Vec<usize> = Vec::new();
@@ -235,43 +322,69 @@ pub fn run_abduction_on(
             let sharing = match method {
                 SharingMethod::Stress => PoseSharing::Stress { algorithm },
                 SharingMethod::Emg => {
-                    let spec = s.sharing.emg.as_ref().expect("validated: emg method has [sharing.emg]");
                     let table = setup.emg.as_ref().expect("EMG table read in setup");
                     let (lo, hi) = table.elevation_range_deg();
                     let angle = pose.elevation_deg.clamp(lo, hi);
-                    let untracked = match spec.untracked {
-                        UntrackedMuscles::Stress => UntrackedTreatment::StressCriterion { reference_stress_mpa: spec.reference_stress_mpa },
-                        UntrackedMuscles::Excluded => UntrackedTreatment::Excluded,
-                    };
-                    PoseSharing::Emg { algorithm, targets: table.targets(&unit_names, angle), untracked }
+                    PoseSharing::Emg { algorithm, targets: table.targets(&unit_names, angle), untracked: setup.sharing.emg.untracked }
                 }
             };
+            // The rim check needs the rim as an ellipse on the cavity sphere: generated implants only.
+            let rim = (s.solver.fail_fast && loaded.mesh_path().is_none()).then(|| (cap_geometry(loaded), s.solver.fail_fast_margin_deg));
             let input = PoseInput {
                 units: &setup.units,
                 pose,
                 frame: &setup.frame,
                 head_radius_mm,
+                glenoid_radius_mm: s.implant.glenoid_radius_mm,
                 arm_mass_kg: setup.kinematics.arm_mass_kg,
                 hand_load_n: setup.kinematics.hand_load_n,
                 sharing: &sharing,
-                stability_cone_deg: s.sharing.stability_cone_deg,
-                cancel: control.cancel,
+                stability: setup.stability,
+                co_contraction: if *method == SharingMethod::Emg { &setup.co_contraction_emg } else { &setup.co_contraction },
+                rim_check: rim,
             };
-            if warm.is_empty() {
-                start = seat_along_resultant(&input, &mut compliance, start, s.implant.glenoid_radius_mm, &contact_settings);
-            }
-            let mut outcome = solve_pose(&input, &mut compliance, start, &warm, &contact_settings, &newton);
-            // Newton can stall where the active set of the sharing (bounds, cone facets) flips
-            // between iterates; restart once from the predictor seated along the resultant.
-            if let Ok((eval, record)) = &outcome {
-                if !record.converged {
-                    let reseated = seat_along_resultant(&input, &mut compliance, eval.head_centre_mm, s.implant.glenoid_radius_mm, &contact_settings);
-                    let retry = solve_pose(&input, &mut compliance, reseated, &[], &contact_settings, &newton);
-                    if matches!(&retry, Ok((_, r)) if r.converged) {
-                        outcome = retry;
-                    }
+            let t_pose = Instant::now();
+            let mut profile = PoseProfile::default();
+            // The head seated rigidly along the resultant (sharing only): the start of a pose
+            // without a converged neighbour (or of every pose with `predictor = "rigid_seat"`),
+            // and where the rim check looks. A sharing that fails here is left to the solve.
+            let needs_seat = warm.is_empty()
+                || input.rim_check.is_some()
+                || matches!(s.solver.predictor, Predictor::RigidSeat | Predictor::Auto);
+            let seat = if needs_seat { rigid_seat(&input, start).ok() } else { None };
+            let mut pose_start = start;
+            if let Some(seat) = &seat {
+                profile.sharing_qps += seat.sharing_qps;
+                profile.sharing_s += seat.sharing_s;
+                if warm.is_empty() {
+                    start = seat.head_centre_mm;
+                }
+                let large_step = (seat.head_centre_mm - start).norm() > LARGE_STEP_MM;
+                if warm.is_empty()
+                    || s.solver.predictor == Predictor::RigidSeat
+                    || (s.solver.predictor == Predictor::Auto && large_step)
+                {
+                    pose_start = seat.head_centre_mm;
                 }
             }
+            let check = match (&seat, &input.rim_check) {
+                (Some(seat), Some((cap, margin_deg))) => Some(rim_check(&input, seat, cap, *margin_deg)),
+                _ => None,
+            };
+            let rim_result = check.map(|c| RimResult { angle_deg: c.angle_deg, rim_deg: c.rim_deg });
+            if let Some(check) = check.filter(|c| c.beyond_rim()) {
+                profile.wall_s = t_pose.elapsed().as_secs_f64();
+                let mut result = failed_pose(method.name(), pose, PoseStatus::BeyondRim, check.to_string(), &setup.frame, start, head_radius_mm);
+                result.profile = profile;
+                result.rim_check = rim_result;
+                poses.push(result);
+                control.pose_done();
+                continue;
+            }
+            let solve_control = NewtonControl { cancel: control.cancel, retry: Retry::OnceFromRestart };
+            let outcome =
+                solve_pose_profiled(&input, &mut compliance, pose_start, &warm, &contact_settings, &newton, solve_control, &mut profile);
+            profile.wall_s = t_pose.elapsed().as_secs_f64();
             if matches!(outcome, Err(PoseError::Cancelled)) {
                 return Err(StudyError::Cancelled);
             }
@@ -285,21 +398,28 @@ pub fn run_abduction_on(
                     let contact = contact_summary(&prepared.surface, &eval.contact);
                     let node_force = super::node_forces(&prepared.surface, &eval.contact);
                     let joint_force = eval.contact_force_on_head_n.norm();
+                    // What the glenoid is asked to hold: the muscle + load resultant in the glenoid
+                    // frame, its angle from the inward normal against the angle the glenoid allows.
+                    let g = setup.frame.vector_to_glenoid(eval.muscle_and_load_resultant_n());
+                    let (joint_force_angle_deg, allowed_angle_deg) = angle_against_limit(setup, g);
                     let message = (!record.converged).then(|| {
-                        // What the glenoid is asked to hold: the muscle + load resultant in the
-                        // glenoid frame, as shear over compression. Beyond the cavity's
-                        // conformity the head has no equilibrium (it would dislocate).
-                        let g = setup.frame.vector_to_glenoid(eval.muscle_and_load_resultant_n());
+                        // Shear over compression: beyond the cavity's conformity the head has no
+                        // equilibrium (it would dislocate).
                         let shear = (g.x * g.x + g.y * g.y).sqrt();
+                        let over = joint_force_angle_deg - allowed_angle_deg;
                         format!(
-                            "Newton did not converge in {} iterations ({}); muscles + loads push the head with {:.1} N of shear (AP {:.1}, SI {:.1}) against {:.1} N of compression (shear/compression {:.2}); residual history (N): {:?}",
+                            "Newton did not converge in {} iterations ({}); muscles + loads push the head with {:.1} N of shear (AP {:.1}, SI {:.1}) against {:.1} N of compression (shear/compression {:.2}); the joint force lies {:.1}° from the glenoid normal where {} allows {:.1}° in its direction ({}); residual history (N): {:?}",
                             record.iterations,
-                            record.stop_reason.as_deref().unwrap_or("iteration limit"),
+                            record.stop_reason.as_deref().unwrap_or("no reason recorded"),
                             shear,
                             g.x,
                             g.y,
                             -g.z,
                             shear / (-g.z).max(1e-12),
+                            joint_force_angle_deg,
+                            match setup.stability { StabilityLimit::Cone { .. } => "the cone", _ => "the rim" },
+                            allowed_angle_deg,
+                            if over > 0.0 { format!("{over:.1}° over") } else { format!("{:.1}° inside", -over) },
                             record.residual_history_n
                         )
                     });
@@ -310,6 +430,8 @@ pub fn run_abduction_on(
                         status,
                         message,
                         record,
+                        profile,
+                        rim_check: rim_result,
                         head_centre_mm: eval.head_centre_mm.into(),
                         head_translation_mm: setup.frame.head_translation_mm(eval.head_centre_mm, head_radius_mm).into(),
                         contact_force_n: eval.contact_force_on_head_n.into(),
@@ -319,6 +441,9 @@ pub fn run_abduction_on(
                         peak_pressure_mpa: contact.peak_pressure_mpa,
                         centre_of_pressure_mm: contact.centre_of_pressure_mm,
                         touches_rim: contact.touches_rim,
+                        stability_active: eval.stability_active,
+                        joint_force_angle_deg,
+                        allowed_angle_deg,
                         muscles: eval
                             .muscles
                             .iter()
@@ -344,7 +469,10 @@ pub fn run_abduction_on(
                         PoseError::Sharing(SharingError::Infeasible { .. }) => PoseStatus::Infeasible,
                         _ => PoseStatus::Failed,
                     };
-                    failed_pose(method.name(), pose, status, e.to_string(), &setup.frame, start, head_radius_mm)
+                    let mut result = failed_pose(method.name(), pose, status, e.to_string(), &setup.frame, start, head_radius_mm);
+                    result.profile = profile;
+                    result.rim_check = rim_result;
+                    result
                 }
             };
             if *method == SharingMethod::Emg && emg_units.is_empty() {
@@ -358,9 +486,10 @@ pub fn run_abduction_on(
     times.compliance_s = compliance.solve_s;
     times.newton_s = sweep_s - compliance.solve_s;
     let compliance_solves = compliance.solves;
+    let profile = SweepProfile::new(&poses, &prepared.times, sweep_s);
     Ok(AbductionResult {
         poses,
-        methods: s.sharing.methods.iter().map(|m| m.name()).collect(),
+        methods: setup.sharing.methods.iter().map(|m| m.name()).collect(),
         unit_names,
         emg_units,
         body_weight_n,
@@ -370,34 +499,8 @@ pub fn run_abduction_on(
         sweep_s,
         compliance_solves,
         total_s: t_start.elapsed().as_secs_f64() + prepared.times.mesh_s + prepared.times.assembly_s + prepared.times.factorisation_s,
+        profile,
     })
-}
-
-/// Predictor for a pose without a neighbour: in a sphere-in-sphere joint the contact force
-/// passes through the head centre and the glenoid's centre of curvature C, so at
-/// equilibrium the head sits at c = C + (R_glenoid − R_head + δ)·F̂, F̂ the direction of the
-/// muscle + load resultant on the humerus (towards the glenoid) and δ a small approach
-/// (0.02 mm). Three fixed-point steps (the resultant depends weakly on c) put Newton close
-/// to the solution.
-fn seat_along_resultant(
-    input: &PoseInput,
-    compliance: &mut SurfaceCompliance,
-    start: Vector3<f64>,
-    glenoid_radius_mm: f64,
-    contact_settings: &ContactSettings,
-) -> Vector3<f64> {
-    let centre_of_curvature = input.frame.point_to_scapula(Vector3::new(0.0, 0.0, glenoid_radius_mm));
-    let mut c = start;
-    for _ in 0..3 {
-        let Ok(e) = crate::solve::pose::evaluate_pose(input, compliance, c, &[], contact_settings) else { return start };
-        let f = e.muscle_and_load_resultant_n();
-        // The resultant must press the head into the glenoid (against its outward normal).
-        if f.norm() == 0.0 || f.dot(&input.frame.normal()) >= 0.0 {
-            return c;
-        }
-        c = centre_of_curvature + f.normalize() * (glenoid_radius_mm - input.head_radius_mm + 0.02);
-    }
-    c
 }
 
 /// A pose without a solution: its status and message, no forces.
@@ -416,7 +519,9 @@ fn failed_pose(
         glenohumeral_elevation_deg: pose.glenohumeral_elevation_deg,
         status,
         message: Some(message),
-        record: PoseRecord::default(),
+        record: unsolved_record(),
+        profile: PoseProfile::default(),
+        rim_check: None,
         head_centre_mm: last_centre.into(),
         head_translation_mm: frame.head_translation_mm(last_centre, head_radius_mm).into(),
         contact_force_n: [f64::NAN; 3],
@@ -426,6 +531,9 @@ fn failed_pose(
         peak_pressure_mpa: f64::NAN,
         centre_of_pressure_mm: [f64::NAN; 3],
         touches_rim: false,
+        stability_active: false,
+        joint_force_angle_deg: f64::NAN,
+        allowed_angle_deg: f64::NAN,
         muscles: Vec::new(),
         external_loads: Vec::new(),
         surface_pressure_mpa: Vec::new(),
