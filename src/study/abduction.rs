@@ -218,7 +218,10 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     let empty = std::collections::BTreeMap::new();
     let emg_by_unit = sh.emg.as_ref().map_or(&empty, |e| &e.min_activation_by_unit);
     for (key, table) in [("sharing.min_activation_by_unit", &sh.min_activation_by_unit), ("sharing.emg.min_activation_by_unit", emg_by_unit)] {
-        if let Some(name) = table.keys().find(|n| !units.iter().any(|u| &u.name == *n)) {
+        // A unit the scenario itself removes (`[muscles] remove`, a cuff tear) may keep its entry:
+        // the default scenario's co-contraction table then serves its tear variants unchanged.
+        let removed = |n: &String| s.muscles.remove.iter().any(|r| r == n);
+        if let Some(name) = table.keys().find(|n| !units.iter().any(|u| &u.name == *n) && !removed(n)) {
             let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
             return Err(StudyError::Input {
                 file,

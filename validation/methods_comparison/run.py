@@ -254,10 +254,10 @@ def main():
     os.makedirs(OUT, exist_ok=True)
 
     def tear(text):
-        # Remove the supraspinatus: a [muscles] table may exist; append a remove list to it or add one.
+        # Remove the supraspinatus (both parts): a [muscles] table may exist; append a remove list to it or add one.
         if "[muscles]" in text:
-            return text.replace("[muscles]", '[muscles]\nremove = ["supraspinatus"]', 1)
-        return text + '\n[muscles]\nremove = ["supraspinatus"]\n'
+            return text.replace("[muscles]", '[muscles]\nremove = ["supraspinatus_anterior", "supraspinatus_posterior"]', 1)
+        return text + '\n[muscles]\nremove = ["supraspinatus_anterior", "supraspinatus_posterior"]\n'
 
     cases = [("intact", None), ("supraspinatus torn", tear)]
     runs = []
