@@ -200,7 +200,10 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     let sharing = s.sharing.settings(rim);
     let emg = match (&s.sharing.emg, sharing.methods.contains(&SharingMethod::Emg)) {
         (Some(spec), true) => {
-            let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
+            // A column of a unit the scenario removes (`[muscles] remove`, a cuff tear) is read and
+            // left unused, so one EMG file serves the intact shoulder and its tears.
+            let names: Vec<&str> =
+                units.iter().map(|u| u.name.as_str()).chain(s.muscles.remove.iter().map(String::as_str)).collect();
             let table = EmgTable::read_path(loaded.resolve(&spec.file), &names)
                 .map_err(|e| StudyError::Input { file: file.clone(), message: format!("sharing.emg.file: {e}") })?;
             if sharing.emg.outside_range == EmgOutsideRange::Error {
