@@ -288,6 +288,29 @@ pub struct PoseProfile {
     pub compliance_s: f64,
 }
 
+impl PoseProfile {
+    /// Adds what another pose (or sweep) spent to this one.
+    pub fn add(&mut self, other: &PoseProfile) {
+        self.wall_s += other.wall_s;
+        self.evaluations += other.evaluations;
+        self.sharing_qps += other.sharing_qps;
+        self.sharing_s += other.sharing_s;
+        self.contact_solves += other.contact_solves;
+        self.contact_s += other.contact_s;
+        self.compliance_blocks += other.compliance_blocks;
+        self.compliance_s += other.compliance_s;
+    }
+
+    /// "compliance … s (n blocks), contact LCPs … s (n solves), sharing QPs … s (n)": where the
+    /// time of these poses went, for one-line summaries.
+    pub fn describe_phases(&self) -> String {
+        format!(
+            "compliance {:.1} s ({} blocks), contact LCPs {:.1} s ({} solves), sharing QPs {:.1} s ({})",
+            self.compliance_s, self.compliance_blocks, self.contact_s, self.contact_solves, self.sharing_s, self.sharing_qps
+        )
+    }
+}
+
 /// The pose as a problem for the Newton driver.
 struct PoseProblem<'a, 'c> {
     input: &'a PoseInput<'a>,

@@ -47,15 +47,7 @@ impl SweepProfile {
     pub fn new(poses: &[PoseResult], times: &PhaseTimes, sweep_s: f64) -> Self {
         let mut totals = PoseProfile::default();
         for p in poses {
-            let q = &p.profile;
-            totals.wall_s += q.wall_s;
-            totals.evaluations += q.evaluations;
-            totals.sharing_qps += q.sharing_qps;
-            totals.sharing_s += q.sharing_s;
-            totals.contact_solves += q.contact_solves;
-            totals.contact_s += q.contact_s;
-            totals.compliance_blocks += q.compliance_blocks;
-            totals.compliance_s += q.compliance_s;
+            totals.add(&p.profile);
         }
         let mut converged_s: Vec<f64> =
             poses.iter().filter(|p| p.status == PoseStatus::Converged).map(|p| p.profile.wall_s).collect();
@@ -85,17 +77,11 @@ impl SweepProfile {
 
     /// A one-line summary of where the time went (report, command line).
     pub fn describe(&self) -> String {
-        let t = &self.totals;
         format!(
-            "sweep {:.1} s over {} poses: compliance {:.1} s ({} blocks), contact LCPs {:.1} s ({} solves), sharing QPs {:.1} s ({}), other {:.1} s; {} Newton iterations, {} line-search cuts; median converged pose {:.0} ms, slowest {:.0} ms ({}); factorisation {:.1} s",
+            "sweep {:.1} s over {} poses: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; median converged pose {:.0} ms, slowest {:.0} ms ({}); factorisation {:.1} s",
             self.sweep_s,
             self.poses,
-            t.compliance_s,
-            t.compliance_blocks,
-            t.contact_s,
-            t.contact_solves,
-            t.sharing_s,
-            t.sharing_qps,
+            self.totals.describe_phases(),
             self.other_s,
             self.newton_iterations,
             self.line_search_cuts,
@@ -151,15 +137,7 @@ impl StudyProfile {
             s.other_s += p.other_s;
             s.newton_iterations += p.newton_iterations;
             s.line_search_cuts += p.line_search_cuts;
-            let (t, q) = (&mut s.totals, &p.totals);
-            t.wall_s += q.wall_s;
-            t.evaluations += q.evaluations;
-            t.sharing_qps += q.sharing_qps;
-            t.sharing_s += q.sharing_s;
-            t.contact_solves += q.contact_solves;
-            t.contact_s += q.contact_s;
-            t.compliance_blocks += q.compliance_blocks;
-            t.compliance_s += q.compliance_s;
+            s.totals.add(&p.totals);
             if slowest.as_ref().is_none_or(|(_, b)| p.sweep_s > b.sweep_s) {
                 slowest = Some((name, p));
             }
@@ -173,20 +151,14 @@ impl StudyProfile {
 
     /// A one-line summary (study report).
     pub fn describe(&self) -> String {
-        let t = &self.totals;
         format!(
-            "{} variants, {} poses ({} converged, {} beyond the rim), sweeps {:.1} s in all: compliance {:.1} s ({} blocks), contact LCPs {:.1} s ({} solves), sharing QPs {:.1} s ({}), other {:.1} s; {} Newton iterations, {} line-search cuts; slowest variant {}; slowest pose {}",
+            "{} variants, {} poses ({} converged, {} beyond the rim), sweeps {:.1} s in all: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; slowest variant {}; slowest pose {}",
             self.variants,
             self.poses,
             self.converged,
             self.beyond_rim,
             self.sweep_s,
-            t.compliance_s,
-            t.compliance_blocks,
-            t.contact_s,
-            t.contact_solves,
-            t.sharing_s,
-            t.sharing_qps,
+            self.totals.describe_phases(),
             self.other_s,
             self.newton_iterations,
             self.line_search_cuts,
