@@ -132,6 +132,23 @@ fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> [f64; 3] {
     x
 }
 
+/// The moment equation's multipliers λ of the stress criterion, by least squares over the free
+/// units (at their optimum Eᵢfᵢ = rᵢ·λ, E = 1/PCSA²): Σ rᵢrᵢᵀ λ = Σ rᵢ Eᵢfᵢ.
+fn free_unit_multipliers(o: &Owned, forces_n: &[f64], free: &[usize]) -> [f64; 3] {
+    let mut g = [[0.0; 3]; 3];
+    let mut rhs = [0.0; 3];
+    for &i in free {
+        let e = 1.0 / (o.pcsa[i] * o.pcsa[i]);
+        for a in 0..3 {
+            rhs[a] += o.arms[i][a] * e * forces_n[i];
+            for b in 0..3 {
+                g[a][b] += o.arms[i][a] * o.arms[i][b];
+            }
+        }
+    }
+    solve3(g, rhs)
+}
+
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -190,18 +207,7 @@ fn returned_forces_satisfy_the_kkt_conditions_of_minimum_stress() {
                 continue;
             }
             let e = |i: usize| 1.0 / (o.pcsa[i] * o.pcsa[i]);
-            // least-squares λ from the free units: Σ rᵢrᵢᵀ λ = Σ rᵢ Eᵢfᵢ
-            let mut g = [[0.0; 3]; 3];
-            let mut rhs = [0.0; 3];
-            for &i in &free {
-                for a in 0..3 {
-                    rhs[a] += o.arms[i][a] * e(i) * s.forces_n[i];
-                    for b in 0..3 {
-                        g[a][b] += o.arms[i][a] * o.arms[i][b];
-                    }
-                }
-            }
-            let lambda = solve3(g, rhs);
+            let lambda = free_unit_multipliers(&o, &s.forces_n, &free);
             let stat_scale = free.iter().map(|&i| e(i) * s.forces_n[i]).fold(0.0, f64::max);
             for &i in &free {
                 let mismatch = (e(i) * s.forces_n[i] - dot(o.arms[i], lambda)).abs();
@@ -1081,17 +1087,7 @@ fn stress_with_minimum_activations_satisfies_its_kkt_conditions() {
                 continue;
             }
             let e = |i: usize| 1.0 / (o.pcsa[i] * o.pcsa[i]);
-            let mut g = [[0.0; 3]; 3];
-            let mut rhs = [0.0; 3];
-            for &i in &free {
-                for a in 0..3 {
-                    rhs[a] += o.arms[i][a] * e(i) * s.forces_n[i];
-                    for b in 0..3 {
-                        g[a][b] += o.arms[i][a] * o.arms[i][b];
-                    }
-                }
-            }
-            let lambda = solve3(g, rhs);
+            let lambda = free_unit_multipliers(&o, &s.forces_n, &free);
             let stat_scale = (0..10).map(|i| e(i) * s.forces_n[i]).fold(0.0, f64::max);
             // same tolerance as the bound-free KKT test: polished solves are exact to rounding
             for &i in &free {
