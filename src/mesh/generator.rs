@@ -124,14 +124,6 @@ impl CapGeometry {
         rim_polar_angle_rad(self.glenoid_radius_mm, self.rim_ap_mm, self.rim_si_mm, azimuth_rad)
     }
 
-    /// For a force F pressed onto the glenoid (glenoid axes, N): its angle from −z and the rim's
-    /// angle θ_rim at F's azimuth, both in degrees. A frictionless sphere in this cavity feels
-    /// nodal forces along the cavity's normals, all within the rim, so their resultant can
-    /// point past the rim only as far as the elastic rim edge lets it (docs/MODEL.md §8).
-    /// A force that does not press into the glenoid (F_z ≥ 0) is more than 90° from −z.
-    pub fn angle_and_rim_deg(&self, force_glenoid_n: [f64; 3]) -> (f64, f64) {
-        force_angle_and_rim_deg(self.glenoid_radius_mm, self.rim_ap_mm, self.rim_si_mm, force_glenoid_n)
-    }
 
     /// Exact volume of the layer: V = Ω ((R + t)³ − R³) / 3.
     pub fn exact_volume_mm3(&self) -> f64 {
@@ -678,10 +670,10 @@ mod tests {
         assert!((cap.rim_polar_angle_rad(std::f64::consts::FRAC_PI_2).to_degrees() - asin_deg(18.0)).abs() < 1e-12);
         // A force 40° from −z towards superior (+y) pressing in: its angle, and b's rim angle.
         let t = 40f64.to_radians();
-        let (angle, rim) = cap.angle_and_rim_deg([0.0, 100.0 * t.sin(), -100.0 * t.cos()]);
+        let (angle, rim) = force_angle_and_rim_deg(cap.glenoid_radius_mm, cap.rim_ap_mm, cap.rim_si_mm, [0.0, 100.0 * t.sin(), -100.0 * t.cos()]);
         assert!((angle - 40.0).abs() < 1e-12 && (rim - asin_deg(18.0)).abs() < 1e-12, "{angle} {rim}");
         // Pulling out (F_z > 0): beyond 90°.
-        assert!(cap.angle_and_rim_deg([10.0, 0.0, 1.0]).0 > 90.0);
+        assert!(force_angle_and_rim_deg(cap.glenoid_radius_mm, cap.rim_ap_mm, cap.rim_si_mm, [10.0, 0.0, 1.0]).0 > 90.0);
     }
     use crate::mesh::quality::{check, tet_metrics};
     use std::collections::HashMap;

@@ -30,9 +30,8 @@ use serde::{Deserialize, Serialize};
 use crate::contact::{solve_contact, ContactError, ContactSettings, ContactState, SurfaceCompliance};
 use crate::geometry::frames::GlenoidFrame;
 use crate::geometry::ArmPose;
-use crate::mesh::generator::CapGeometry;
 use crate::muscle::{arm_load, evaluate_all, MuscleState, MuscleUnit};
-use crate::sharing::{ConeShape, SharingError, SharingSolution, StabilityLimit, DEFAULT_CONE_FACETS, SOFT_ACTIVE_REL_CHANGE};
+use crate::sharing::{ConeShape, ImplantRim, SharingError, SharingSolution, StabilityLimit, DEFAULT_CONE_FACETS, SOFT_ACTIVE_REL_CHANGE};
 use crate::solve::newton::{self, Evaluation, NewtonControl, NewtonError, NewtonProblem, NewtonRecord, NewtonSettings};
 use crate::solve::sharing_data::{share, SharingData};
 
@@ -58,10 +57,10 @@ pub struct PoseInput<'a> {
     pub stability: StabilityLimit,
     /// Co-contraction assumptions (model parameters): minimum activations and EMG bound factors.
     pub co_contraction: &'a CoContraction,
-    /// The fail-fast rim check ([`rim_check`]): the implant's cap (its rim, glenoid axes) and
+    /// The fail-fast rim check ([`rim_check`]): the implant's rim (glenoid axes) and
     /// the margin past the rim allowed for edge loading (degrees); `None` skips the check (a
     /// user mesh, whose rim is not an ellipse on a sphere, or `solver.fail_fast = false`).
-    pub rim_check: Option<(CapGeometry, f64)>,
+    pub rim_check: Option<(ImplantRim, f64)>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -484,12 +483,6 @@ pub fn rigid_seat(input: &PoseInput, start: Vector3<f64>) -> Result<RigidSeat, P
     Ok(seat)
 }
 
-/// Predictor for a pose without a neighbour: [`rigid_seat`]'s head centre, or `start` if the
-/// sharing fails there.
-pub fn seat_along_resultant(input: &PoseInput, start: Vector3<f64>) -> Vector3<f64> {
-    rigid_seat(input, start).map_or(start, |s| s.head_centre_mm)
-}
-
 /// The resultant at the rigid seat against the rim (glenoid axes, degrees).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RimCheck {
@@ -523,14 +516,14 @@ impl std::fmt::Display for RimCheck {
     }
 }
 
-/// The resultant of [`rigid_seat`] against the rim cone of `cap` (docs/MODEL.md §8): a
+/// The resultant of [`rigid_seat`] against the rim cone of `rim` (docs/MODEL.md §8): a
 /// frictionless sphere in a spherical cavity feels nodal forces along the cavity's normals,
 /// so the contact resultant lies in the cone of surface normals within the rim, and a muscle
 /// + load resultant outside it (by more than `margin_deg`, what the elastic rim edge lets the
 /// force tilt past the rim normal) has no equilibrium near the seat.
-pub fn rim_check(input: &PoseInput, seat: &RigidSeat, cap: &CapGeometry, margin_deg: f64) -> RimCheck {
+pub fn rim_check(input: &PoseInput, seat: &RigidSeat, rim: &ImplantRim, margin_deg: f64) -> RimCheck {
     let g = input.frame.vector_to_glenoid(seat.resultant_n);
-    let (angle_deg, rim_deg) = cap.angle_and_rim_deg(g.into());
+    let (angle_deg, rim_deg) = rim.angle_and_rim_deg(g.into());
     let shear = (g.x * g.x + g.y * g.y).sqrt();
     RimCheck {
         angle_deg,

@@ -32,7 +32,7 @@ use crate::solve::pose::{rigid_seat, rim_check, solve_pose_profiled, unsolved_re
 use crate::solve::{NewtonControl, NewtonRecord, NewtonSettings};
 
 use super::profile::SweepProfile;
-use super::{cap_geometry, contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
+use super::{contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
 
 /// Fraction of body mass in the whole arm (Winter 2005; `reference/arm_inertia.csv`).
 pub const ARM_MASS_FRACTION: f64 = 0.050;
@@ -335,7 +335,7 @@ pub fn run_abduction_on(
                 }
             };
             // The rim check needs the rim as an ellipse on the cavity sphere: generated implants only.
-            let rim = (s.solver.fail_fast && loaded.mesh_path().is_none()).then(|| (cap_geometry(loaded), s.solver.fail_fast_margin_deg));
+            let rim = (s.solver.fail_fast && loaded.mesh_path().is_none()).then_some((setup.rim, s.solver.fail_fast_margin_deg));
             let input = PoseInput {
                 units: &setup.units,
                 pose,
