@@ -41,7 +41,7 @@ fn main() {
     let n = setup.frame.normal();
     println!("glenoid normal in the scapula frame {:.4?}, version {} inclination {}", n.as_slice(), setup.frame.version_deg, setup.frame.inclination_deg);
     for &elevation in &elevations {
-        let pose = setup.kinematics.pose(elevation).unwrap();
+        let pose = setup.kinematics.as_ref().unwrap().pose(elevation).unwrap();
         setup.units = base_units.clone();
         if delt2_moving {
             let mp = delt2_moving_point_clavicle_mm(elevation.to_radians());
@@ -50,7 +50,7 @@ fn main() {
             println!("\n(what-if) deltoid_middle via module6_7 moving point {:.1?} mm (clavicle frame)", mp.as_slice());
         }
         let sharing = PoseSharing::Stress { algorithm: QpAlgorithm::NullSpace };
-        let input = PoseInput { units: &setup.units, pose: &pose, frame: &setup.frame, head_radius_mm: 24.0, glenoid_radius_mm: 30.0, arm_mass_kg: 3.75, hand_load_n: 0.0, sharing: &sharing, stability: glenosim::sharing::StabilityLimit::None, co_contraction: &Default::default(), rim_check: None };
+        let input = PoseInput { units: &setup.units, pose: &pose, frame: &setup.frame, head_radius_mm: 24.0, glenoid_radius_mm: 30.0, loads: &glenosim::muscle::arm_load::ArmLoads::weight_and_hand(&pose, 3.75, 0.0), sharing: &sharing, stability: glenosim::sharing::StabilityLimit::None, co_contraction: &Default::default(), rim_check: None };
         let c = seated + q * Vector3::new(0.0, 0.0, -0.05);
         let e = match evaluate_pose(&input, &mut compliance, c, &[], &settings) {
             Ok(e) => e,
@@ -80,7 +80,7 @@ fn main() {
             );
         }
         let muscle: Vector3<f64> = e.muscles.iter().zip(&e.forces_n).map(|(m, f)| m.line_of_action * *f).sum();
-        let w: Vector3<f64> = e.external_loads.iter().map(|(f, _)| *f).sum();
+        let w: Vector3<f64> = e.external_loads.forces.iter().map(|(f, _)| *f).sum();
         let rg = q.inverse() * (muscle + w);
         let shear = (rg.x * rg.x + rg.y * rg.y).sqrt();
         let bw = 75.0 * 9.81;

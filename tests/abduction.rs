@@ -47,21 +47,21 @@ fn check_pose_tangent(text: &str, emg: bool) -> TangentCheck {
     let names: Vec<String> = s.units.iter().map(|u| u.name.clone()).collect();
     let algorithm = s.sharing.algorithm;
     for elevation in [30.0, 90.0] {
-        let pose = s.kinematics.pose(elevation).unwrap();
+        let pose = s.kinematics.as_ref().unwrap().pose(elevation).unwrap();
         let sharing = if emg {
             let targets = s.emg.as_ref().expect("the scenario has [sharing.emg]").targets(&names, elevation);
             PoseSharing::Emg { algorithm, targets, untracked: Default::default() }
         } else {
             PoseSharing::Stress { algorithm }
         };
+        let loads = glenosim::muscle::arm_load::ArmLoads::weight_and_hand(&pose, 3.75, 0.0);
         let input = PoseInput {
             units: &s.units,
             pose: &pose,
             frame: &s.frame,
             head_radius_mm: 24.0,
             glenoid_radius_mm: 30.0,
-            arm_mass_kg: 3.75,
-            hand_load_n: 0.0,
+            loads: &loads,
             sharing: &sharing,
             stability: s.stability,
             co_contraction: if emg { &s.co_contraction_emg } else { &s.co_contraction },
@@ -218,19 +218,19 @@ fn emg_fed_the_stress_activations_returns_the_stress_solution() {
     let newton = NewtonSettings::default();
     for st in &stress.poses {
         assert_eq!(st.status, PoseStatus::Converged, "{}°: {:?}", st.elevation_deg, st.message);
-        let pose = s.kinematics.pose(st.elevation_deg).unwrap();
+        let pose = s.kinematics.as_ref().unwrap().pose(st.elevation_deg).unwrap();
         // The stress method's own activations a = f / F_max as EMG targets for every unit.
         let targets: Vec<Option<f64>> =
             st.muscles.iter().map(|m| Some(if m.max_force_n > 0.0 { m.force_n / m.max_force_n } else { 0.0 })).collect();
         let emg = PoseSharing::Emg { algorithm: QpAlgorithm::NullSpace, targets, untracked: Default::default() };
+        let loads = glenosim::muscle::arm_load::ArmLoads::weight_and_hand(&pose, 3.75, 0.0);
         let input = PoseInput {
             units: &s.units,
             pose: &pose,
             frame: &s.frame,
             head_radius_mm: 24.0,
             glenoid_radius_mm: 30.0,
-            arm_mass_kg: 3.75,
-            hand_load_n: 0.0,
+            loads: &loads,
             sharing: &emg,
             stability: s.stability,
             co_contraction: &s.co_contraction_emg,

@@ -32,6 +32,7 @@ use crate::geometry::rotation::scapula_yxz_angles;
 use crate::geometry::{ArmPose, ScapulaAngles};
 
 pub mod angles;
+pub mod dynamics;
 pub mod isb_csv;
 pub mod joints;
 pub mod kinematics;

@@ -945,6 +945,7 @@ pub(crate) mod test_data {
                     application_point_mm: [0.0, 0.0, 0.0],
                     moment_arm_mm: [0.0, 0.0, 0.0],
                     max_force_n: 1000.0,
+                    length_mm: 100.0,
                     emg_driven: method == "emg" && k == 0,
                     path_points_mm: vec![[10.0 * k as f64, 40.0, 0.0], [10.0 * k as f64, 10.0, 20.0 + s], [-14.0, -40.0, -8.0]],
                 })
@@ -953,6 +954,7 @@ pub(crate) mod test_data {
         let nan3 = [f64::NAN; 3];
         PoseResult {
             method,
+            time_s: None,
             elevation_deg: e,
             glenohumeral_elevation_deg: e * 2.0 / 3.0,
             status,
@@ -975,6 +977,7 @@ pub(crate) mod test_data {
             allowed_angle_deg: if failed { f64::NAN } else { 30.0 },
             muscles,
             external_loads: Vec::new(),
+            external_couple_nmm: [0.0; 3],
             surface_pressure_mpa: pressure,
             glenoid_node_forces_n: Vec::new(),
         }
@@ -1016,6 +1019,7 @@ pub(crate) mod test_data {
             compliance_solves: 0,
             total_s: 0.0,
             profile: Default::default(),
+            motion: None,
         }
     }
 

@@ -23,6 +23,7 @@ use crate::solve::NewtonSettings;
 use crate::sharing::{ImplantRim, QpAlgorithm, StabilityLimit, UntrackedTreatment};
 
 pub mod kinematics;
+pub mod motion;
 pub mod muscles;
 pub mod study;
 
@@ -42,6 +43,10 @@ pub struct Scenario {
     pub load: Option<HeadLoad>,
     #[serde(default)]
     pub kinematics: kinematics::KinematicsConfig,
+    /// Present: a measured motion (`[motion]`, `motion::MotionConfig`) instead of the `[kinematics]`
+    /// sweep; the two are exclusive.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<motion::MotionConfig>,
     #[serde(default)]
     pub muscles: muscles::MusclesConfig,
     /// Muscle units added to (or replacing, by name) the default units of `[muscles] set`.
@@ -418,11 +423,21 @@ impl LoadedScenario {
     /// relative paths.
     /// Text with nothing but whitespace and comments is refused (`ScenarioError::Empty`).
     pub fn from_str(text: &str, path: &Path) -> Result<Self, ScenarioError> {
-        let scenario: Scenario =
+        let mut scenario: Scenario =
             toml::from_str(text).map_err(|e| ScenarioError::Parse { file: path.into(), message: e.to_string() })?;
         let raw: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError::Parse { file: path.into(), message: e.to_string() })?;
         if raw.is_empty() {
             return Err(ScenarioError::Empty { file: path.into() });
+        }
+        if raw.contains_key("kinematics") && raw.contains_key("motion") {
+            return Err(ScenarioError::Invalid {
+                file: path.into(),
+                key: "motion".into(),
+                message: "a scenario has [kinematics] (an elevation sweep) or [motion] (a measured motion), not both: remove one".into(),
+            });
+        }
+        if let Some(m) = scenario.motion.as_mut() {
+            m.resolve_defaults();
         }
         let loaded = Self { path: path.into(), scenario, raw };
         loaded.validate()?;
@@ -604,6 +619,22 @@ impl LoadedScenario {
                 }
             }
         }
+        if let Some(m) = &s.motion {
+            m.check().map_err(|(key, message)| self.invalid(&key, message))?;
+            if s.load.is_some() {
+                return Err(self.invalid("motion", "a contact study ([load]) has no arm motion: remove [motion] or [load]"));
+            }
+            let file = self.resolve(&m.file);
+            if !file.is_file() {
+                return Err(self.invalid("motion.file", format!("motion file {} does not exist", file.display())));
+            }
+            if let Some(model) = &m.model {
+                let model = self.resolve(model);
+                if !model.is_file() {
+                    return Err(self.invalid("motion.model", format!("model file {} does not exist", model.display())));
+                }
+            }
+        }
         let so = &s.solver;
         if so.max_iterations == 0 {
             return Err(self.invalid("solver.max_iterations", "must be at least 1"));
@@ -652,8 +683,16 @@ impl LoadedScenario {
     }
 
     /// The resolved scenario as TOML (what `glenosim check` prints).
+    /// A motion's scenario has no `[kinematics]` (its poses come from the motion): not printed.
     pub fn resolved_toml(&self) -> String {
-        toml::to_string_pretty(&self.scenario).unwrap_or_else(|e| format!("# cannot print the scenario: {e}\n"))
+        let tree = toml::Table::try_from(&self.scenario).map(|mut t| {
+            if self.scenario.motion.is_some() {
+                t.remove("kinematics");
+            }
+            t
+        });
+        tree.and_then(|t| toml::to_string_pretty(&t).map_err(|e| serde::ser::Error::custom(e.to_string())))
+            .unwrap_or_else(|e| format!("# cannot print the scenario: {e}\n"))
     }
 }
 

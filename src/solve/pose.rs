@@ -30,7 +30,8 @@ use serde::{Deserialize, Serialize};
 use crate::contact::{solve_contact, ContactError, ContactSettings, ContactState, SurfaceCompliance};
 use crate::geometry::frames::GlenoidFrame;
 use crate::geometry::ArmPose;
-use crate::muscle::{arm_load, evaluate_all, MuscleState, MuscleUnit};
+use crate::muscle::arm_load::{self, ArmLoads, ExternalLoads};
+use crate::muscle::{evaluate_all, MuscleState, MuscleUnit};
 use crate::sharing::{ConeShape, ImplantRim, SharingError, SharingSolution, StabilityLimit, DEFAULT_CONE_FACETS, SOFT_ACTIVE_REL_CHANGE};
 use crate::solve::newton::{self, Evaluation, NewtonControl, NewtonError, NewtonProblem, NewtonRecord, NewtonSettings};
 use crate::solve::sharing_data::{share, SharingData};
@@ -48,8 +49,8 @@ pub struct PoseInput<'a> {
     pub head_radius_mm: f64,
     /// Radius of the glenoid's articular sphere, mm (for the seating predictor).
     pub glenoid_radius_mm: f64,
-    pub arm_mass_kg: f64,
-    pub hand_load_n: f64,
+    /// The loads riding on the humerus at this pose (weight, hand load, a motion's inertia).
+    pub loads: &'a ArmLoads,
     pub sharing: &'a PoseSharing,
     /// The glenohumeral stability choice imposed on the sharing (`sharing::StabilityLimit`): none, a cone
     /// of a chosen half-angle, the implant's rim, or the soft penalty on shear. The force the humerus
@@ -88,8 +89,8 @@ pub struct PoseEvaluation {
     pub contact: ContactState,
     /// Force of the glenoid on the humeral head, scapula frame, N (acts at the head centre).
     pub contact_force_on_head_n: Vector3<f64>,
-    /// External loads (force N, point mm), scapula frame.
-    pub external_loads: Vec<(Vector3<f64>, Vector3<f64>)>,
+    /// External loads (force N at point mm, couple N·mm), scapula frame.
+    pub external_loads: ExternalLoads,
     /// r(c): the force imbalance of the humerus, N.
     pub residual_n: Vector3<f64>,
     /// ∂r/∂c, N/mm.
@@ -116,7 +117,7 @@ pub fn assemble(parts: &[Contribution]) -> (Vector3<f64>, Matrix3<f64>) {
 /// The muscle and load side of a pose at one head centre: everything but the contact.
 pub struct MuscleSide {
     pub muscles: Vec<MuscleState>,
-    pub external_loads: Vec<(Vector3<f64>, Vector3<f64>)>,
+    pub external_loads: ExternalLoads,
     pub sharing: SharingSolution,
     /// Whether a stability limit shaped the forces (a hard row on its limit, or the soft penalty
     /// moving them by more than `SOFT_ACTIVE_REL_CHANGE`).
@@ -140,7 +141,7 @@ impl MuscleSide {
 /// Muscles (paths, moment arms), loads and the sharing QP at head centre `c` (scapula frame).
 pub fn muscle_side(input: &PoseInput, c: Vector3<f64>) -> Result<MuscleSide, PoseError> {
     let muscles = evaluate_all(input.units, input.pose, c, input.head_radius_mm);
-    let external_loads = arm_load::external_loads(input.pose, c, input.arm_mass_kg, input.hand_load_n);
+    let external_loads = input.loads.at(c);
     let t_sharing = Instant::now();
     let data = SharingData::new(input.units, &muscles, &external_loads, c);
     let axis = input.frame.normal().normalize();
@@ -230,7 +231,7 @@ impl PoseEvaluation {
     /// below 1 N.
     fn force_scale_n(&self) -> f64 {
         let muscle_max = self.forces_n.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
-        let load: f64 = self.external_loads.iter().map(|(f, _)| f.norm()).sum();
+        let load: f64 = self.external_loads.forces.iter().map(|(f, _)| f.norm()).sum();
         muscle_max.max(load).max(self.contact_force_on_head_n.norm()).max(1.0)
     }
 }

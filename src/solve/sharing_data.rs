@@ -21,7 +21,8 @@
 
 use nalgebra::Vector3;
 
-use crate::muscle::{arm_load, MuscleState, MuscleUnit};
+use crate::muscle::arm_load::{self, ExternalLoads};
+use crate::muscle::{MuscleState, MuscleUnit};
 use crate::sharing::{
     emg_sensitivity, share_emg, share_stress, stress_sensitivity, ConeShape, EmgProblem, QpAlgorithm, SharingError,
     SharingProblem, SharingSolution, ShearPenalty, StabilityCone, UntrackedTreatment,
@@ -68,7 +69,7 @@ pub struct DataDerivative {
 
 impl<'m> SharingData<'m> {
     /// The data of `units` evaluated as `muscles` at head centre `c`, under `external_loads`.
-    pub fn new(units: &[MuscleUnit], muscles: &'m [MuscleState], external_loads: &[(Vector3<f64>, Vector3<f64>)], c: Vector3<f64>) -> Self {
+    pub fn new(units: &[MuscleUnit], muscles: &'m [MuscleState], external_loads: &ExternalLoads, c: Vector3<f64>) -> Self {
         let passive_moment: Vector3<f64> = muscles.iter().map(|m| m.moment_arm_mm * m.passive_force_n).sum();
         let q = arm_load::moment_about(external_loads, c) + passive_moment;
         Self {

@@ -21,6 +21,7 @@ use serde::Serialize;
 use crate::contact::ContactSettings;
 use crate::geometry::{ArmPose, GlenoidFrame, Kinematics, GRAVITY_M_PER_S2};
 use crate::input::emg_table::EmgTable;
+use crate::muscle::arm_load::ArmLoads;
 use crate::muscle::MuscleUnit;
 use crate::scenario::muscles::muscle_units;
 use crate::scenario::LoadedScenario;
@@ -85,6 +86,8 @@ pub struct MuscleResult {
     pub application_point_mm: [f64; 3],
     pub moment_arm_mm: [f64; 3],
     pub max_force_n: f64,
+    /// Path length at the solved pose, mm.
+    pub length_mm: f64,
     pub emg_driven: bool,
     /// Path for drawing (origin … insertion), scapula frame, mm.
     #[serde(skip)]
@@ -101,6 +104,9 @@ pub struct LoadResult {
 #[derive(Debug, Clone, Serialize)]
 pub struct PoseResult {
     pub method: &'static str,
+    /// Time of a motion's frame, s (`None` in a sweep).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_s: Option<f64>,
     pub elevation_deg: f64,
     pub glenohumeral_elevation_deg: f64,
     pub status: PoseStatus,
@@ -135,6 +141,9 @@ pub struct PoseResult {
     pub allowed_angle_deg: f64,
     pub muscles: Vec<MuscleResult>,
     pub external_loads: Vec<LoadResult>,
+    /// Pure couple of the external loads on the humerus (a motion's inertial moments; zero in a
+    /// sweep), scapula frame, N·mm.
+    pub external_couple_nmm: [f64; 3],
     /// Contact pressure of every articular node (glenoid mesh node order), MPa, for ParaView.
     #[serde(skip)]
     pub surface_pressure_mpa: Vec<f64>,
@@ -142,6 +151,16 @@ pub struct PoseResult {
     /// axes, N). With the factorised glenoid it gives the displacement field (ParaView).
     #[serde(skip)]
     pub glenoid_node_forces_n: Vec<(usize, [f64; 3])>,
+}
+
+/// One pose of a study: the arm's orientation, its time in a motion, and the loads riding on
+/// the humerus there (weight and hand load; a motion's inertia).
+#[derive(Debug, Clone)]
+pub struct StudyPose {
+    pub pose: ArmPose,
+    /// Time of a motion's frame, s; `None` in a sweep (labelled by elevation).
+    pub time_s: Option<f64>,
+    pub loads: ArmLoads,
 }
 
 /// A finished abduction study.
@@ -161,6 +180,8 @@ pub struct AbductionResult {
     pub total_s: f64,
     /// Where the time went, per phase.
     pub profile: SweepProfile,
+    /// A measured motion's power and work (`None` for a sweep).
+    pub motion: Option<super::motion::MotionResult>,
 }
 
 impl AbductionResult {
@@ -174,9 +195,15 @@ impl AbductionResult {
 pub struct AbductionSetup {
     pub units: Vec<MuscleUnit>,
     pub sharing: SharingSettings,
-    pub poses: Vec<ArmPose>,
+    /// The study's poses in order: a sweep's elevations or a motion's frames.
+    pub poses: Vec<StudyPose>,
     pub frame: GlenoidFrame,
-    pub kinematics: Kinematics,
+    /// The sweep's kinematics (`[kinematics]`); `None` for a measured motion.
+    pub kinematics: Option<Kinematics>,
+    /// The measured motion (`[motion]`): times, the arm's dynamics, phases.
+    pub motion: Option<super::motion::MotionSetup>,
+    /// Body weight for the joint force in BW: the arm's mass / [`ARM_MASS_FRACTION`] · g, N.
+    pub body_weight_n: f64,
     pub emg: Option<EmgTable>,
     /// Minimum activations by unit (the scenario's co-contraction assumptions) and EMG bound factors.
     pub co_contraction: CoContraction,
@@ -189,9 +216,32 @@ pub struct AbductionSetup {
 pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     let s = &loaded.scenario;
     let file = loaded.path.display().to_string();
-    let kinematics =
-        s.kinematics.kinematics(&loaded.base_dir()).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
-    let poses = kinematics.poses().map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
+    let (kinematics, motion, poses, arm_mass_kg) = match &s.motion {
+        None => {
+            let kinematics = s
+                .kinematics
+                .kinematics(&loaded.base_dir())
+                .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
+            let poses = kinematics
+                .poses()
+                .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?
+                .into_iter()
+                .map(|pose| StudyPose {
+                    loads: ArmLoads::weight_and_hand(&pose, kinematics.arm_mass_kg, kinematics.hand_load_n),
+                    pose,
+                    time_s: None,
+                })
+                .collect();
+            let mass = kinematics.arm_mass_kg;
+            (Some(kinematics), None, poses, mass)
+        }
+        Some(config) => {
+            let (motion, poses) = super::motion::setup(loaded, config)?;
+            let mass = motion.arm_mass_kg;
+            (None, Some(motion), poses, mass)
+        }
+    };
+    let body_weight_n = arm_mass_kg / ARM_MASS_FRACTION * GRAVITY_M_PER_S2;
     let units =
         muscle_units(&s.muscles, &s.muscle).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let frame = GlenoidFrame::new(s.implant.version_deg, s.implant.inclination_deg)
@@ -207,7 +257,8 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
             let table = EmgTable::read_path(loaded.resolve(&spec.file), &names)
                 .map_err(|e| StudyError::Input { file: file.clone(), message: format!("sharing.emg.file: {e}") })?;
             if sharing.emg.outside_range == EmgOutsideRange::Error {
-                let (from, to) = (kinematics.elevations_deg[0], *kinematics.elevations_deg.last().unwrap_or(&0.0));
+                let elevations = poses.iter().map(|p: &StudyPose| p.pose.elevation_deg);
+                let (from, to) = (elevations.clone().fold(f64::INFINITY, f64::min), elevations.fold(f64::NEG_INFINITY, f64::max));
                 table.check_covers(from, to).map_err(|e| StudyError::Input {
                     file: file.clone(),
                     message: format!("sharing.emg.file: {e} (set sharing.emg.outside_range = \"hold\" to hold the end rows)"),
@@ -245,7 +296,7 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
         emg_bounds_factor: sh.emg.as_ref().and_then(|e| e.bounds_factor),
     };
     let stability = sharing.stability;
-    Ok(AbductionSetup { units, sharing, poses, frame, kinematics, emg, co_contraction, co_contraction_emg, stability, rim })
+    Ok(AbductionSetup { units, sharing, poses, frame, kinematics, motion, body_weight_n, emg, co_contraction, co_contraction_emg, stability, rim })
 }
 
 /// The joint force's angle from the inward normal and the angle the glenoid allows in its direction
@@ -303,7 +354,7 @@ pub fn run_abduction_on(
     let s = &loaded.scenario;
     let mut times = prepared.times.clone();
     let head_radius_mm = s.implant.head_radius_mm;
-    let body_weight_n = s.kinematics.arm_mass_kg / ARM_MASS_FRACTION * GRAVITY_M_PER_S2;
+    let body_weight_n = setup.body_weight_n;
     let contact_settings = ContactSettings { candidate_margin_mm: s.solver.candidate_margin_mm, ..Default::default() };
     let newton = NewtonSettings {
         max_iterations: s.solver.max_iterations,
@@ -321,7 +372,8 @@ pub fn run_abduction_on(
         // The first pose starts from the seated head pressed 0.02 mm into the glenoid.
         let mut start = seated - setup.frame.normal() * 0.02;
         let mut warm: Vec<usize> = Vec::new();
-        for pose in &setup.poses {
+        for study_pose in &setup.poses {
+            let pose = &study_pose.pose;
             if control.cancelled() {
                 return Err(StudyError::Cancelled);
             }
@@ -342,8 +394,7 @@ pub fn run_abduction_on(
                 frame: &setup.frame,
                 head_radius_mm,
                 glenoid_radius_mm: s.implant.glenoid_radius_mm,
-                arm_mass_kg: setup.kinematics.arm_mass_kg,
-                hand_load_n: setup.kinematics.hand_load_n,
+                loads: &study_pose.loads,
                 sharing: &sharing,
                 stability: setup.stability,
                 co_contraction: if *method == SharingMethod::Emg { &setup.co_contraction_emg } else { &setup.co_contraction },
@@ -380,7 +431,7 @@ pub fn run_abduction_on(
             let rim_result = check.map(|c| RimResult { angle_deg: c.angle_deg, rim_deg: c.rim_deg });
             if let Some(check) = check.filter(|c| c.beyond_rim()) {
                 profile.wall_s = t_pose.elapsed().as_secs_f64();
-                let mut result = failed_pose(method.name(), pose, PoseStatus::BeyondRim, check.to_string(), &setup.frame, start, head_radius_mm);
+                let mut result = failed_pose(method.name(), study_pose, PoseStatus::BeyondRim, check.to_string(), &setup.frame, start, head_radius_mm);
                 result.profile = profile;
                 result.rim_check = rim_result;
                 poses.push(result);
@@ -431,6 +482,7 @@ pub fn run_abduction_on(
                     });
                     PoseResult {
                         method: method.name(),
+                        time_s: study_pose.time_s,
                         elevation_deg: pose.elevation_deg,
                         glenohumeral_elevation_deg: pose.glenohumeral_elevation_deg,
                         status,
@@ -461,11 +513,13 @@ pub fn run_abduction_on(
                                 application_point_mm: m.application_point_mm.into(),
                                 moment_arm_mm: m.moment_arm_mm.into(),
                                 max_force_n: m.max_force_n,
+                                length_mm: m.length_mm,
                                 emg_driven: eval.sharing.emg_driven.get(i).copied().unwrap_or(false),
                                 path_points_mm: m.path_points_mm.iter().map(|p| (*p).into()).collect(),
                             })
                             .collect(),
-                        external_loads: eval.external_loads.iter().map(|(f, p)| LoadResult { force_n: (*f).into(), point_mm: (*p).into() }).collect(),
+                        external_loads: eval.external_loads.forces.iter().map(|(f, p)| LoadResult { force_n: (*f).into(), point_mm: (*p).into() }).collect(),
+                        external_couple_nmm: eval.external_loads.couple_nmm.into(),
                         surface_pressure_mpa: prepared.surface.patch_pressure_mpa(&node_force),
                         glenoid_node_forces_n: eval.contact.nodal_forces_on_glenoid(&prepared.surface),
                     }
@@ -475,7 +529,7 @@ pub fn run_abduction_on(
                         PoseError::Sharing(SharingError::Infeasible { .. }) => PoseStatus::Infeasible,
                         _ => PoseStatus::Failed,
                     };
-                    let mut result = failed_pose(method.name(), pose, status, e.to_string(), &setup.frame, start, head_radius_mm);
+                    let mut result = failed_pose(method.name(), study_pose, status, e.to_string(), &setup.frame, start, head_radius_mm);
                     result.profile = profile;
                     result.rim_check = rim_result;
                     result
@@ -493,9 +547,14 @@ pub fn run_abduction_on(
     times.newton_s = sweep_s - compliance.solve_s;
     let compliance_solves = compliance.solves;
     let profile = SweepProfile::new(&poses, &prepared.times, sweep_s);
+    let methods: Vec<&'static str> = setup.sharing.methods.iter().map(|m| m.name()).collect();
+    let motion = match &setup.motion {
+        Some(m) => Some(super::motion::muscle_work(m, &setup.poses, &setup.units, &setup.frame, head_radius_mm, &methods, &poses)?),
+        None => None,
+    };
     Ok(AbductionResult {
         poses,
-        methods: setup.sharing.methods.iter().map(|m| m.name()).collect(),
+        methods,
         unit_names,
         emg_units,
         body_weight_n,
@@ -506,21 +565,24 @@ pub fn run_abduction_on(
         compliance_solves,
         total_s: t_start.elapsed().as_secs_f64() + prepared.times.mesh_s + prepared.times.assembly_s + prepared.times.factorisation_s,
         profile,
+        motion,
     })
 }
 
 /// A pose without a solution: its status and message, no forces.
 fn failed_pose(
     method: &'static str,
-    pose: &ArmPose,
+    study_pose: &StudyPose,
     status: PoseStatus,
     message: String,
     frame: &GlenoidFrame,
     last_centre: Vector3<f64>,
     head_radius_mm: f64,
 ) -> PoseResult {
+    let pose = &study_pose.pose;
     PoseResult {
         method,
+        time_s: study_pose.time_s,
         elevation_deg: pose.elevation_deg,
         glenohumeral_elevation_deg: pose.glenohumeral_elevation_deg,
         status,
@@ -542,6 +604,7 @@ fn failed_pose(
         allowed_angle_deg: f64::NAN,
         muscles: Vec::new(),
         external_loads: Vec::new(),
+        external_couple_nmm: [f64::NAN; 3],
         surface_pressure_mpa: Vec::new(),
         glenoid_node_forces_n: Vec::new(),
     }

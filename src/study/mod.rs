@@ -28,6 +28,7 @@ use crate::mesh::quality::QualityReport;
 use crate::mesh::{GlenoidMesh, MeshError};
 use crate::scenario::{LoadedScenario, ScenarioError};
 pub mod abduction;
+pub mod motion;
 pub mod profile;
 pub mod records;
 
