@@ -250,11 +250,16 @@ fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bo
         }
     };
     if !quiet {
-        println!("{}: abduction study, {} poses × {} methods in {:.2} s", path.display(), result.poses.len() / result.methods.len().max(1), result.methods.len(), result.total_s);
+        let (kind, label) = if result.motion.is_some() { ("motion", "frames") } else { ("abduction study", "poses") };
+        println!("{}: {kind}, {} {label} × {} methods in {:.2} s", path.display(), result.poses.len() / result.methods.len().max(1), result.methods.len(), result.total_s);
         for m in glenosim::study::records::method_summaries(&result) {
+            let at = match m.peak_joint_force_time_s {
+                Some(t) => format!("{t:.2} s ({:.0}°)", m.peak_joint_force_elevation_deg),
+                None => format!("{:.0}°", m.peak_joint_force_elevation_deg),
+            };
             println!(
-                "  {:>6}: {}/{} converged; peak joint force {:.0} N ({:.2} BW) at {:.0}°; SI translation {:.3} to {:.3} mm",
-                m.method, m.converged, m.poses, m.peak_joint_force_n, m.peak_joint_force_bw, m.peak_joint_force_elevation_deg,
+                "  {:>6}: {}/{} converged; peak joint force {:.0} N ({:.2} BW) at {at}; SI translation {:.3} to {:.3} mm",
+                m.method, m.converged, m.poses, m.peak_joint_force_n, m.peak_joint_force_bw,
                 m.translation_si_range_mm[0], m.translation_si_range_mm[1]
             );
         }
@@ -267,7 +272,8 @@ fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bo
         ExitStatus::Success
     } else {
         for p in bad.iter().take(10) {
-            eprintln!("warning: {} at {}°: {:?}: {}", p.method, p.elevation_deg, p.status, p.message.as_deref().unwrap_or(""));
+            let at = p.time_s.map_or_else(|| format!("{}°", p.elevation_deg), |t| format!("{t} s"));
+            eprintln!("warning: {} at {at}: {:?}: {}", p.method, p.status, p.message.as_deref().unwrap_or(""));
         }
         if bad.len() > 10 {
             eprintln!("warning: … and {} more poses without a solution (see results.csv)", bad.len() - 10);

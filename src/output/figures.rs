@@ -31,6 +31,7 @@ use plotters::style::{register_font, FontStyle};
 
 use crate::contact::ArticularSurface;
 use crate::study::abduction::{AbductionResult, PoseResult, PoseStatus};
+use crate::study::motion::MotionResult;
 
 use crate::file_write::write_atomic;
 
@@ -110,8 +111,8 @@ pub fn write_study_figures(dir: &Path, result: &AbductionResult, surface: &Artic
 fn segments(result: &AbductionResult, method: &str, value: impl Fn(&PoseResult) -> Option<f64>) -> Vec<Vec<(f64, f64)>> {
     let mut out: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
     for p in result.poses.iter().filter(|p| p.method == method) {
-        match value(p).filter(|v| v.is_finite() && p.status == PoseStatus::Converged && p.elevation_deg.is_finite()) {
-            Some(v) => out.last_mut().expect("never empty").push((p.elevation_deg, v)),
+        match value(p).filter(|v| v.is_finite() && p.status == PoseStatus::Converged && x_of(p).is_finite()) {
+            Some(v) => out.last_mut().expect("never empty").push((x_of(p), v)),
             None => {
                 if !out.last().expect("never empty").is_empty() {
                     out.push(Vec::new());
@@ -129,7 +130,7 @@ fn constrained_points(result: &AbductionResult, method: &str, value: impl Fn(&Po
         .poses
         .iter()
         .filter(|p| p.method == method && p.status == PoseStatus::Converged && p.stability_active)
-        .filter_map(|p| value(p).filter(|v| v.is_finite()).map(|v| (p.elevation_deg, v)))
+        .filter_map(|p| value(p).filter(|v| v.is_finite()).map(|v| (x_of(p), v)))
         .collect()
 }
 
@@ -187,8 +188,18 @@ fn left_out_note(result: &AbductionResult, long: bool) -> String {
     }
 }
 
+/// Where a pose sits on the x axis: its time in a motion, its elevation in a sweep.
+fn x_of(p: &PoseResult) -> f64 {
+    p.time_s.unwrap_or(p.elevation_deg)
+}
+
+/// The x axis's label and what the figures' titles say they are drawn against.
+fn x_label(result: &AbductionResult) -> (&'static str, &'static str) {
+    if result.motion.is_some() { ("time (s)", "over time") } else { ("arm elevation (°)", "against arm elevation") }
+}
+
 fn elevation_range(result: &AbductionResult) -> (f64, f64) {
-    let (lo, hi) = finite_range(result.poses.iter().map(|p| p.elevation_deg)).unwrap_or((0.0, 1.0));
+    let (lo, hi) = finite_range(result.poses.iter().map(x_of)).unwrap_or((0.0, 1.0));
     if hi > lo { (lo, hi) } else { (lo - 1.0, hi + 1.0) }
 }
 
@@ -242,6 +253,9 @@ pub(super) struct Panel {
     pub(super) min_span: f64,
     /// A right axis showing the left axis times a factor (e.g. N → % body weight).
     pub(super) secondary: Option<(f64, String)>,
+    /// Draw each point as a bar from 0 (lines side by side at each x, a category axis's step
+    /// shared between them) instead of a line.
+    pub(super) bars: bool,
 }
 
 /// The x axis shared by the panels of a line figure.
@@ -331,7 +345,7 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
             note: note.to_string(),
             legend: legend.clone(),
             legend_title: "force-sharing method".into(),
-            x: XAxis { desc: "arm elevation (°)".into(), range: elevation_range(result), categories: None },
+            x: XAxis { desc: x_label(result).0.into(), range: elevation_range(result), categories: None },
             panels,
             grid,
             panel_px,
@@ -357,14 +371,16 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
             from_zero: true,
             min_span: 0.0,
             secondary: None,
+            bars: false,
         })
         .collect();
-    let title = "Muscle forces against arm elevation".to_string();
+    let against = x_label(result).1;
+    let title = format!("Muscle forces {against}");
     out.push((
         (
             "muscle_forces".to_string(),
             title.clone(),
-            format!("Force (N) of each muscle unit against arm elevation (degrees, thoracohumeral), one line per force-sharing method. {long_note}"),
+            format!("Force (N) of each muscle unit {against} ({}), one line per force-sharing method. {long_note}", x_label(result).0),
         ),
         lines_figure(title, &note, panels, (rows, cols), (380, 300)),
     ));
@@ -372,12 +388,12 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
     // Joint force, N and % body weight.
     let bw = result.body_weight_n;
     let secondary = (bw.is_finite() && bw > 0.0).then(|| (100.0 / bw, format!("% body weight (BW = {bw:.0} N)")));
-    let title = "Joint force against arm elevation".to_string();
+    let title = format!("Joint force {against}");
     out.push((
         (
             "joint_force".to_string(),
             title.clone(),
-            format!("Glenohumeral joint (contact) force |F| against arm elevation: N on the left axis, % body weight on the right (BW = {bw:.1} N), one line per method. {long_note}"),
+            format!("Glenohumeral joint (contact) force |F| {against}: N on the left axis, % body weight on the right (BW = {bw:.1} N), one line per method. {long_note}"),
         ),
         lines_figure(
             title,
@@ -389,6 +405,7 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
                 from_zero: true,
                 min_span: 0.0,
                 secondary,
+                bars: false,
             }],
             (1, 1),
             (1000, 560),
@@ -403,8 +420,9 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
         from_zero: false,
         min_span: 0.0,
         secondary: None,
+        bars: false,
     };
-    let title = "Head translation against arm elevation".to_string();
+    let title = format!("Head translation {against}");
     out.push((
         (
             "head_translation".to_string(),
@@ -413,6 +431,10 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
         ),
         lines_figure(title, &note, vec![panel(0, "AP (+ anterior)"), panel(1, "SI (+ superior)")], (1, 2), (680, 500)),
     ));
+
+    if let Some(motion) = &result.motion {
+        out.extend(motion_plots(result, motion, &legend, &note));
+    }
 
     // Glenoid pressure maps.
     let pressure = pressure_figure(result, surface, angles_deg, note);
@@ -430,6 +452,111 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
         drawn.join("; ")
     );
     out.push((("glenoid_pressure".to_string(), pressure.title.clone(), caption), Plot::Pressure(pressure)));
+    out
+}
+
+/// A motion's power over time (one panel per unit) and work per phase (bars: one panel per phase,
+/// positive and negative work per unit, one colour per method).
+fn motion_plots(result: &AbductionResult, motion: &MotionResult, legend: &[(String, RGBColor)], note: &str) -> Vec<((String, String, String), Plot)> {
+    let colours = method_colours(result);
+    let n_methods = colours.len();
+    let n = result.unit_names.len().max(1);
+    let rows = n.div_ceil(5);
+    let cols = n.div_ceil(rows);
+    let work_of = |method: &str, unit: &str| motion.work.iter().find(|w| w.method == method && w.muscle == unit);
+    let power_panels = result
+        .unit_names
+        .iter()
+        .map(|name| Panel {
+            title: name.clone(),
+            y_desc: "power (W)".into(),
+            lines: colours
+                .iter()
+                .enumerate()
+                .map(|(i, &(method, colour))| {
+                    let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+                    for (k, &t) in motion.times_s.iter().enumerate() {
+                        match work_of(method, name).map(|w| w.power_w[k]).filter(|p| p.is_finite()) {
+                            Some(p) => segments.last_mut().expect("never empty").push((t, p)),
+                            None if !segments.last().expect("never empty").is_empty() => segments.push(Vec::new()),
+                            None => {}
+                        }
+                    }
+                    segments.retain(|s| !s.is_empty());
+                    Line { colour, width: line_width(i, n_methods), segments, constrained: Vec::new() }
+                })
+                .collect(),
+            from_zero: false,
+            min_span: 0.0,
+            secondary: None,
+            bars: false,
+        })
+        .collect();
+    let figure = |title: &str, x: XAxis, panels: Vec<Panel>, grid: (usize, usize), panel_px: (u32, u32)| {
+        Plot::Lines(LineFigure {
+            title: title.to_string(),
+            note: note.to_string(),
+            legend: legend.to_vec(),
+            legend_title: "force-sharing method".into(),
+            x,
+            panels,
+            grid,
+            panel_px,
+            text_scale: 1.0,
+            no_data: "no converged frame".into(),
+        })
+    };
+    let (lo, hi) = finite_range(motion.times_s.iter().copied()).unwrap_or((0.0, 1.0));
+    let time_axis = XAxis { desc: "time (s)".into(), range: if hi > lo { (lo, hi) } else { (lo - 1.0, hi + 1.0) }, categories: None };
+    let mut out = vec![(
+        (
+            "muscle_power".to_string(),
+            "Muscle power over time".to_string(),
+            "Power of each muscle unit, P = −v·F (W; shortening positive, v the rate of its path length), one line per force-sharing method; broken where a frame has no solution.".to_string(),
+        ),
+        figure("Muscle power over time", time_axis, power_panels, (rows, cols), (380, 300)),
+    )];
+    let categories: Vec<String> = result.unit_names.clone();
+    let k = categories.len();
+    let work_panels = motion
+        .phases
+        .iter()
+        .enumerate()
+        .map(|(j, phase)| Panel {
+            title: format!("{} ({:.2}–{:.2} s)", phase.name, phase.start_s, phase.end_s),
+            y_desc: "work (J)".into(),
+            lines: colours
+                .iter()
+                .enumerate()
+                .map(|(i, &(method, colour))| {
+                    let bars = |f: &dyn Fn(&crate::signal::work::PhaseWork) -> f64| -> Vec<(f64, f64)> {
+                        result
+                            .unit_names
+                            .iter()
+                            .enumerate()
+                            .filter_map(|(u, name)| work_of(method, name).map(|w| (u as f64, f(&w.phases[j]))))
+                            .filter(|p| p.1.is_finite())
+                            .collect()
+                    };
+                    Line { colour, width: line_width(i, n_methods), segments: vec![bars(&|w| w.positive_j), bars(&|w| w.negative_j)], constrained: Vec::new() }
+                })
+                .collect(),
+            from_zero: true,
+            min_span: 0.0,
+            secondary: None,
+            bars: true,
+        })
+        .collect::<Vec<Panel>>();
+    let phases = motion.phases.len().max(1);
+    let unit_axis = XAxis { desc: "muscle unit".into(), range: (-0.5, k.max(1) as f64 - 0.5), categories: Some(categories) };
+    out.push((
+        (
+            "work_per_phase".to_string(),
+            "Muscle work per phase".to_string(),
+            "Positive (up) and negative (down) work of each muscle unit in each phase of the motion (J), one colour per force-sharing method; a unit whose phase holds a frame without a solution has no bar there.".to_string(),
+        ),
+        figure("Muscle work per phase", unit_axis, work_panels, (phases, 1), (1400, 420)),
+    ));
     out
 }
 
@@ -753,7 +880,19 @@ where
             .draw()?;
     }
     let mut any = false;
-    for line in &panel.lines {
+    if panel.bars {
+        // each line's bars in its own slot of the 0.8-wide band around each x
+        let n = panel.lines.len().max(1) as f64;
+        let w = 0.8 / n;
+        for (i, line) in panel.lines.iter().enumerate() {
+            let left = -0.4 + i as f64 * w;
+            for &(x, y) in line.segments.iter().flatten() {
+                any = true;
+                chart.draw_series(std::iter::once(Rectangle::new([(x + left, 0.0), (x + left + w, y)], line.colour.filled())))?;
+            }
+        }
+    }
+    for line in panel.lines.iter().filter(|_| !panel.bars) {
         for seg in &line.segments {
             any = true;
             chart.draw_series(LineSeries::new(seg.iter().copied(), line.colour.stroke_width(line.width)))?;

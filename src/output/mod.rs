@@ -13,6 +13,7 @@ use crate::study::{ContactStudyResult, PreparedImplant};
 
 pub mod escape;
 pub mod figures;
+pub mod motion;
 pub mod paraview;
 pub mod report;
 pub mod study;
@@ -54,6 +55,10 @@ pub fn results_csv(result: &AbductionResult) -> Result<Vec<u8>, csv::Error> {
     .iter()
     .map(|s| s.to_string())
     .collect();
+    let motion = result.motion.is_some();
+    if motion {
+        header.insert(1, "time_s".into());
+    }
     header.extend(result.unit_names.iter().map(|n| format!("force_{n}_n")));
     w.write_record(&header)?;
     for p in &result.poses {
@@ -73,6 +78,9 @@ pub fn results_csv(result: &AbductionResult) -> Result<Vec<u8>, csv::Error> {
             format!("{:.6}", p.joint_force_angle_deg),
             format!("{:.6}", p.allowed_angle_deg),
         ];
+        if motion {
+            row.insert(1, p.time_s.map_or_else(String::new, |t| format!("{t}")));
+        }
         for name in &result.unit_names {
             let f = p.muscles.iter().find(|m| &m.name == name).map(|m| m.force_n).unwrap_or(f64::NAN);
             row.push(format!("{f:.6}"));
@@ -89,12 +97,17 @@ pub fn write_abduction_study(dir: &Path, scenario: &str, result: &AbductionResul
     let poses = serde_json::json!({
         "frame": "scapula (x anterior, y superior, z lateral); head translation and centre of pressure in the glenoid frame",
         "units": "mm, N, MPa, degrees",
-        "equilibrium": "for each pose: sum of muscles[].force_vector_n + contact_force_n + external_loads[].force_n = 0; moments about head_centre_mm of muscles (at application_point_mm) and external loads (at point_mm) = 0; contact_force_n acts at head_centre_mm",
+        "equilibrium": "for each pose: sum of muscles[].force_vector_n + contact_force_n + external_loads[].force_n = 0; moments about head_centre_mm of muscles (at application_point_mm) and external loads (at point_mm) + external_couple_nmm = 0; contact_force_n acts at head_centre_mm; in a motion external_loads hold each arm segment's weight and d'Alembert force m(g - a) at its centre of mass and external_couple_nmm the segments' inertial couples -(I alpha + omega x I omega)",
         "poses": result.poses,
     });
     let summary = serde_json::json!({
-        "study": "abduction",
+        "study": if result.motion.is_some() { "motion" } else { "abduction" },
         "scenario": scenario,
+        "motion": result.motion.as_ref().map(|m| serde_json::json!({
+            "frames": m.times_s.len(),
+            "time_range_s": [m.times_s.first(), m.times_s.last()],
+            "phases": m.phases.iter().map(|p| serde_json::json!({"name": p.name, "start_s": p.start_s, "end_s": p.end_s})).collect::<Vec<_>>(),
+        })),
         "all_converged": result.all_converged(),
         "body_weight_n": result.body_weight_n,
         "methods": method_summaries(result),
@@ -111,7 +124,11 @@ pub fn write_abduction_study(dir: &Path, scenario: &str, result: &AbductionResul
     for (name, bytes) in &files {
         write_atomic(&dir.join(name), bytes)?;
     }
-    Ok(files.iter().map(|(n, _)| n.to_string()).collect())
+    let mut written: Vec<String> = files.iter().map(|(n, _)| n.to_string()).collect();
+    if let Some(m) = &result.motion {
+        written.extend(motion::write_motion_tables(dir, result, m)?);
+    }
+    Ok(written)
 }
 
 /// Every result file of an abduction study into `dir`: `results.csv`, `poses.json` and

@@ -283,6 +283,7 @@ fn summary_figure(manifest: &StudyManifest, key: &str, left_out: &LeftOut) -> (F
             from_zero: q.from_zero,
             min_span: q.min_span,
             secondary: None,
+            bars: false,
         })
         .collect();
     let others = manifest.keys.len() > 1;
@@ -338,6 +339,7 @@ pub(crate) mod test_data {
             peak_joint_force_n: 520.0 + 6.0 * r + 25.0 * e + if removed { 60.0 } else { 0.0 },
             peak_joint_force_bw: (520.0 + 6.0 * r + 25.0 * e + if removed { 60.0 } else { 0.0 }) / 735.0,
             peak_joint_force_elevation_deg: 90.0 + if removed { 30.0 } else { 0.0 },
+            peak_joint_force_time_s: None,
             translation_si_range_mm: [-0.8 - 0.02 * r, 0.9 + 0.05 * r + if removed { 0.4 } else { 0.0 }],
             translation_ap_range_mm: [-0.3 + 0.01 * r - 0.1 * e, 0.35 - 0.02 * r],
             peak_pressure_mpa: 9.0 - 0.4 * r + e,

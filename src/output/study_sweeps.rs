@@ -101,6 +101,7 @@ pub fn render(manifest: &StudyManifest, rows: &[SweepRow]) -> io::Result<Vec<Ren
                 from_zero: q.from_zero,
                 min_span: q.min_span,
                 secondary: None,
+                bars: false,
             });
         }
     }

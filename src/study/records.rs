@@ -38,6 +38,9 @@ pub struct MethodSummary {
     pub peak_joint_force_bw: f64,
     #[serde(deserialize_with = "nan_if_null")]
     pub peak_joint_force_elevation_deg: f64,
+    /// A motion: the time of the peak joint force, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_joint_force_time_s: Option<f64>,
     /// [min, max] over converged poses, glenoid frame, mm.
     #[serde(deserialize_with = "nan_pair_if_null")]
     pub translation_ap_range_mm: [f64; 2],
@@ -113,6 +116,7 @@ pub fn method_summaries(result: &AbductionResult) -> Vec<MethodSummary> {
                 peak_joint_force_n: peak_force,
                 peak_joint_force_bw: peak_force / result.body_weight_n,
                 peak_joint_force_elevation_deg: peak_force_at,
+                peak_joint_force_time_s: ok.iter().find(|p| p.joint_force_n == peak_force).and_then(|p| p.time_s),
                 translation_ap_range_mm: range(0),
                 translation_si_range_mm: range(1),
                 peak_pressure_mpa: peak_pressure,

@@ -1,0 +1,236 @@
+//! The motion-driven study (issue 10, docs/MODEL.md §5.2, §10): a measured motion run as a user
+//! runs it, every frame balancing from poses.json alone with its inertial loads; the arm's
+//! dynamics against cases with known answers; bad motion input refused (exit 2, file, column and
+//! row named, nothing written).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{glenosim_command, repo_path};
+use glenosim::motion::dynamics::filtered_motion;
+use glenosim::motion::storage::{CoordinateTable, StorageTable};
+use glenosim::motion::{FrameSelection, ModelKinematics, OsimModel};
+use nalgebra::Vector3;
+
+fn model_path() -> PathBuf {
+    repo_path("data/thoracoscapular/TSM_subject_2kgWeight.osim")
+}
+
+fn abd21() -> String {
+    std::fs::read_to_string(repo_path("data/thoracoscapular/ABD21.mot")).unwrap()
+}
+
+fn kinematics() -> ModelKinematics {
+    ModelKinematics::new(OsimModel::from_file(&model_path()).unwrap()).unwrap()
+}
+
+/// The ABD21 table with every row's coordinates replaced by `q(row, time)` (model order).
+fn synthetic(kin: &ModelKinematics, q: impl Fn(usize, f64) -> Vec<f64>) -> CoordinateTable {
+    let table = StorageTable::parse(&abd21(), "ABD21.mot").unwrap();
+    let mut all = CoordinateTable::for_model(&table, &kin.model).unwrap();
+    for (i, row) in all.rows.iter_mut().enumerate() {
+        *row = q(i, all.times_s[i]);
+    }
+    all
+}
+
+#[test]
+fn an_arm_at_rest_carries_only_its_weight() {
+    // every row the first frame's coordinates: a = ω = α = 0, so F = m g, M = 0 (round-off only)
+    let kin = kinematics();
+    let table = StorageTable::parse(&abd21(), "ABD21.mot").unwrap();
+    let q0 = CoordinateTable::for_model(&table, &kin.model).unwrap().rows[0].clone();
+    let all = synthetic(&kin, |_, _| q0.clone());
+    let sel = FrameSelection { every: 50, ..Default::default() };
+    let (motion, dynamics) = filtered_motion(&all, &kin, &sel, 6.0, 1.5).unwrap();
+    let g = kin.model.gravity_m_per_s2.norm();
+    for (frame, d) in motion.frames.iter().zip(&dynamics) {
+        // humerus, ulna, radius, hand (2.41 kg in this model) and the 1.5 kg hand mass
+        assert_eq!(d.segments.len(), 5);
+        assert!((d.mass_kg() - (1.76502 + 0.86632 + 0.18309 + 2.41149 + 1.5)).abs() < 1e-4, "{}", d.mass_kg());
+        for s in &d.segments {
+            let weight = s.mass_kg * g * frame.gravity_dir_scapula;
+            // 1e-9 N: a constant signal through the filter and differences leaves round-off of ~1e-12 m/s²
+            assert!((s.force_n - weight).norm() < 1e-9, "{}: {:?} vs {weight:?}", s.name, s.force_n);
+            assert!(s.couple_nmm.norm() < 1e-9, "{}: {:?}", s.name, s.couple_nmm);
+        }
+    }
+}
+
+#[test]
+fn a_steady_elevation_turns_the_humerus_at_its_rate() {
+    // shoulder_elv ramped at 0.5 rad/s, everything else held: the humerus turns about one fixed
+    // axis at 0.5 rad/s with α = 0, away from the filter's ends (the zero-lag filter passes a ramp)
+    let kin = kinematics();
+    let table = StorageTable::parse(&abd21(), "ABD21.mot").unwrap();
+    let q0 = CoordinateTable::for_model(&table, &kin.model).unwrap().rows[0].clone();
+    let k = kin.model.coordinate_index("shoulder_elv").unwrap();
+    let rate = 0.5;
+    let all = synthetic(&kin, |_, t| {
+        let mut q = q0.clone();
+        q[k] = 0.2 + rate * t;
+        q
+    });
+    let sel = FrameSelection { every: 1, start_s: Some(1.0), end_s: Some(3.0) };
+    let (_, dynamics) = filtered_motion(&all, &kin, &sel, 6.0, 0.0).unwrap();
+    for d in &dynamics {
+        let h = &d.segments[0];
+        assert_eq!(h.name, "humerus");
+        // 1e-6 rad/s: central differences of a rotation at constant rate are exact up to
+        // O((ω dt)²/6) ≈ 4e-6 relative in |Ṙ|, but ω̂ = ṘRᵀ's skew part cancels that term's direction
+        // error; the bound leaves room for it
+        assert!((h.angular_velocity_rad_per_s.norm() - rate).abs() < 1e-5 * rate, "{:?}", h.angular_velocity_rad_per_s);
+        assert!(h.angular_acceleration_rad_per_s2.norm() < 1e-6, "{:?}", h.angular_acceleration_rad_per_s2);
+        // the couple is then −ω × Iω (gyroscopic) only
+        assert!(h.couple_nmm.norm() < 1000.0 * 0.011 * rate * rate, "{:?}", h.couple_nmm);
+    }
+}
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch("motion", name)
+}
+
+/// A motion scenario over `mot` (a path) with the 2 kg model; `extra` appended to `[motion]`.
+fn motion_scenario(mot: &Path, extra: &str) -> String {
+    format!(
+        "[mesh]\ncontact_size_mm = 0.6\n[motion]\nfile = {:?}\nmodel = {:?}\n{extra}\n[sharing]\nmethods = [\"stress\"]\nstability = {{ kind = \"implant\", margin_deg = 5.0 }}\n",
+        mot.display().to_string(),
+        model_path().display().to_string()
+    )
+}
+
+fn run(dir: &Path, text: &str) -> (i32, String, PathBuf) {
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let out = dir.join("out");
+    let o = glenosim_command().arg("run").arg(&scenario).arg("--out").arg(&out).arg("--quiet").output().unwrap();
+    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).into_owned(), out)
+}
+
+#[test]
+fn every_frame_of_a_motion_balances_from_poses_json_with_its_inertia() {
+    let dir = scratch("balance");
+    let mot = repo_path("data/thoracoscapular/FLX21.mot");
+    let (code, stderr, out) = run(&dir, &motion_scenario(&mot, "every = 25\nstart_s = 1.0\nend_s = 4.0\n"));
+    assert!(code == 0 || code == 3, "{stderr}");
+    let poses: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("poses.json")).unwrap()).unwrap();
+    let poses = poses["poses"].as_array().unwrap();
+    assert!(poses.len() >= 10, "{}", poses.len());
+    let v = |x: &serde_json::Value| Vector3::new(x[0].as_f64().unwrap(), x[1].as_f64().unwrap(), x[2].as_f64().unwrap());
+    let mut checked = 0;
+    let mut largest_couple: f64 = 0.0;
+    for p in poses {
+        assert!(p["time_s"].is_number());
+        if p["status"] != "converged" {
+            assert!(p["message"].is_string());
+            continue;
+        }
+        let c = v(&p["head_centre_mm"]);
+        let mut force = v(&p["contact_force_n"]);
+        let mut moment = v(&p["external_couple_nmm"]);
+        largest_couple = largest_couple.max(moment.norm());
+        for m in p["muscles"].as_array().unwrap() {
+            force += v(&m["force_vector_n"]);
+            moment += (v(&m["application_point_mm"]) - c).cross(&v(&m["force_vector_n"]));
+        }
+        // the four segments' forces m(g − a) at their centres of mass
+        assert_eq!(p["external_loads"].as_array().unwrap().len(), 4);
+        for l in p["external_loads"].as_array().unwrap() {
+            force += v(&l["force_n"]);
+            moment += (v(&l["point_mm"]) - c).cross(&v(&l["force_n"]));
+        }
+        // the issue's limits (0.01 N, 0.1 N·mm); the solve's tolerance is 1e-9 relative
+        assert!(force.norm() < 0.01, "{}: {force:?}", p["time_s"]);
+        assert!(moment.norm() < 0.1, "{}: {moment:?} N·mm", p["time_s"]);
+        checked += 1;
+    }
+    assert!(checked > 0, "no frame converged: {stderr}");
+    // a real motion's inertia: the couple is not zero (a sweep's is)
+    assert!(largest_couple > 1.0, "{largest_couple}");
+    for f in ["results.csv", "work.csv", "forces_stress.sto", "activations_stress.sto", "joint_reaction_stress.sto", "head_translation_stress.sto", "power_stress.sto"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert!(csv.starts_with("method,time_s,elevation_deg"), "{}", &csv[..80]);
+    let sto = std::fs::read_to_string(out.join("forces_stress.sto")).unwrap();
+    assert!(sto.starts_with("forces_stress\nversion=1\nnRows="), "{}", &sto[..60]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn assert_bad(name: &str, text: &str, mot: Option<&str>, expected: &[&str]) {
+    let dir = scratch(name);
+    let path = dir.join("bad.mot");
+    if let Some(m) = mot {
+        std::fs::write(&path, m).unwrap();
+    }
+    let text = text.replace("\"MOT\"", &format!("{:?}", path.display().to_string()));
+    let (code, stderr, out) = run(&dir, &text);
+    assert_eq!(code, 2, "{name}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{name}: {stderr}");
+    assert!(!out.exists(), "{name}: an output directory was written");
+    for e in expected {
+        assert!(stderr.contains(e), "{name}: stderr lacks `{e}`: {stderr}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// ABD21 with line `n` (1-based, data rows start after `endheader` and the labels) edited.
+fn edited(f: impl Fn(usize, &str) -> String) -> String {
+    abd21().lines().enumerate().map(|(i, l)| f(i + 1, l) + "\n").collect()
+}
+
+#[test]
+fn bad_motions_are_refused_naming_file_column_and_row() {
+    let base = motion_scenario(Path::new("MOT"), "every = 10");
+    let labels = abd21().lines().position(|l| l.starts_with("time")).unwrap() + 1;
+    // a column the model does not have
+    let renamed = edited(|n, l| if n == labels { l.replacen("clav_prot", "clav_protraction", 1) } else { l.to_string() });
+    assert_bad("column", &base, Some(&renamed), &["bad.mot", "clav_protraction", "not a coordinate"]);
+    // NaN in the 5th data row
+    let nan = edited(|n, l| {
+        if n == labels + 5 {
+            let mut cells: Vec<String> = l.split_whitespace().map(String::from).collect();
+            cells[3] = "NaN".into();
+            cells.join("\t")
+        } else {
+            l.to_string()
+        }
+    });
+    assert_bad("nan", &base, Some(&nan), &["bad.mot", "row 5"]);
+    // time going back at the 7th data row
+    let back = edited(|n, l| {
+        if n == labels + 7 {
+            let mut cells: Vec<String> = l.split_whitespace().map(String::from).collect();
+            cells[0] = "0.01".into();
+            cells.join("\t")
+        } else {
+            l.to_string()
+        }
+    });
+    assert_bad("time", &base, Some(&back), &["bad.mot", "row 7", "time"]);
+    // shoulder elevation beyond the model's range (−44.7° to 145°) in the 3rd data row
+    let col = abd21().lines().nth(labels - 1).unwrap().split_whitespace().position(|c| c == "shoulder_elv").unwrap();
+    let range = edited(|n, l| {
+        if n == labels + 3 {
+            let mut cells: Vec<String> = l.split_whitespace().map(String::from).collect();
+            cells[col] = "170.0".into();
+            cells.join("\t")
+        } else {
+            l.to_string()
+        }
+    });
+    assert_bad("range", &base, Some(&range), &["bad.mot", "row 3", "shoulder_elv"]);
+    // [kinematics] and [motion] together
+    let both = format!("{base}[kinematics]\narm_mass_kg = 3.0\n");
+    assert_bad("both", &both, Some(&abd21()), &["scenario.toml", "[kinematics]", "[motion]"]);
+    // a .mot without its model
+    let no_model = base.lines().filter(|l| !l.starts_with("model")).collect::<Vec<_>>().join("\n");
+    assert_bad("model", &no_model, Some(&abd21()), &["motion.model", "bad.mot"]);
+    // a filter cut-off above the Nyquist frequency of the 100 Hz file
+    let cutoff = base.replace("every = 10", "every = 10\nfilter_cutoff_hz = 80.0");
+    assert_bad("cutoff", &cutoff, Some(&abd21()), &["motion.filter_cutoff_hz", "bad.mot"]);
+    // a phase outside the frames kept
+    let phase = format!("{base}[[motion.phase]]\nname = \"late\"\nstart_s = 5.0\nend_s = 50.0\n");
+    assert_bad("phase", &phase, Some(&abd21()), &["motion.phase[0]", "late"]);
+}
