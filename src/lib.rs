@@ -21,6 +21,5 @@ pub mod output;
 pub mod parametric;
 pub mod scenario;
 pub mod sharing;
-pub mod signal;
 pub mod solve;
 pub mod study;
