@@ -20,6 +20,7 @@ pub mod muscle;
 pub mod output;
 pub mod parametric;
 pub mod scenario;
+pub mod signal;
 pub mod sharing;
 pub mod solve;
 pub mod study;
