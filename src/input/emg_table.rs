@@ -20,6 +20,9 @@
 //!
 //! Between the rows the activation is the natural cubic spline clamped to [0, 1]. Outside the rows the
 //! spline is held at its end value, so callers check the sweep with [`EmgTable::check_covers`] first.
+//!
+//! The reading and checking of the columns ([`read_emg_columns`]) is shared with the time-indexed
+//! tables of measured motions (`emg_time_table`), whose first column is `time_s`.
 
 use crate::sharing::spline::ActivationSpline;
 use std::fmt;
@@ -50,8 +53,8 @@ pub enum EmgTableError {
     Io { file: String, message: String },
     #[error("{at}: malformed CSV: {message}")]
     Csv { at: TableLocation, message: String },
-    #[error("{at}: the first column must be `elevation_deg`")]
-    FirstColumnNotElevation { at: TableLocation },
+    #[error("{at}: the first column must be `{}`", index.header())]
+    FirstColumnNotIndex { at: TableLocation, index: TableIndex },
     #[error("{at}: the table has no muscle columns")]
     NoMuscleColumns { at: TableLocation },
     #[error("{at}: `{name}` is not a muscle unit of the model (units: {valid})")]
@@ -60,10 +63,10 @@ pub enum EmgTableError {
     DuplicateMuscle { at: TableLocation, name: String },
     #[error("{at}: `{value}` is not a number")]
     NonNumeric { at: TableLocation, value: String },
-    #[error("{at}: activation {value} is outside [0, 1] (fractions of MVC)")]
-    OutOfRange { at: TableLocation, value: f64 },
-    #[error("{at}: elevation {value}° does not increase strictly (previous row {previous}°)")]
-    AnglesNotIncreasing { at: TableLocation, previous: f64, value: f64 },
+    #[error("{at}: activation {value} is outside [0, {max}] (fractions of MVC)")]
+    OutOfRange { at: TableLocation, value: f64, max: f64 },
+    #[error("{at}: {} {value}{unit} does not increase strictly (previous row {previous}{unit})", index.quantity(), unit = index.unit())]
+    IndexNotIncreasing { at: TableLocation, index: TableIndex, previous: f64, value: f64 },
     #[error("{file}: the table has {rows} data row(s); interpolation needs at least 2")]
     TooFewRows { file: String, rows: usize },
     #[error(
@@ -71,6 +74,144 @@ pub enum EmgTableError {
          {table_from_deg}°–{table_to_deg}°"
     )]
     NotCovered { file: String, from_deg: f64, to_deg: f64, table_from_deg: f64, table_to_deg: f64 },
+    #[error("{file}: time {time_s} s is not covered by the EMG table, which spans {table_from_s} s – {table_to_s} s")]
+    TimeNotCovered { file: String, time_s: f64, table_from_s: f64, table_to_s: f64 },
+}
+
+/// The first column of an EMG table: what the rows are indexed by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TableIndex {
+    /// Humerothoracic elevation, degrees (`EmgTable`).
+    ElevationDeg,
+    /// Time, seconds (`emg_time_table::EmgTimeSeries`).
+    TimeS,
+}
+
+impl TableIndex {
+    /// The header the first column must have.
+    pub fn header(self) -> &'static str {
+        match self {
+            TableIndex::ElevationDeg => "elevation_deg",
+            TableIndex::TimeS => "time_s",
+        }
+    }
+    fn quantity(self) -> &'static str {
+        match self {
+            TableIndex::ElevationDeg => "elevation",
+            TableIndex::TimeS => "time",
+        }
+    }
+    fn unit(self) -> &'static str {
+        match self {
+            TableIndex::ElevationDeg => "°",
+            TableIndex::TimeS => " s",
+        }
+    }
+}
+
+/// The checked columns of an EMG table, before interpolation.
+#[derive(Debug, Clone)]
+pub(crate) struct EmgColumns {
+    pub file: String,
+    /// The first column (strictly increasing, finite, at least 2 rows).
+    pub index: Vec<f64>,
+    /// Muscle columns in file order: name and activations (finite, in [0, max]).
+    pub muscles: Vec<(String, Vec<f64>)>,
+}
+
+/// Opens `path` for [`read_emg_columns`], the error naming the file.
+pub(crate) fn open_table(path: &Path) -> Result<(std::fs::File, String), EmgTableError> {
+    let file = path.display().to_string();
+    let reader = std::fs::File::open(path).map_err(|e| EmgTableError::Io { file: file.clone(), message: e.to_string() })?;
+    Ok((reader, file))
+}
+
+/// Reads the CSV of an EMG table (format in the module notes): the first column is `index`,
+/// strictly increasing; every other column a muscle unit of `valid_unit_names`, at most once, with
+/// activations in [0, `max_activation`]; at least 2 rows. Every error names the file, line and column.
+pub(crate) fn read_emg_columns<R: std::io::Read, S: AsRef<str>>(
+    reader: R,
+    source: &str,
+    valid_unit_names: &[S],
+    index: TableIndex,
+    max_activation: f64,
+) -> Result<EmgColumns, EmgTableError> {
+    let file = source.to_string();
+    let at = |line: u64, column: Option<(usize, &str)>| TableLocation {
+        file: file.clone(),
+        line,
+        column: column.map(|(c, n)| (c, n.to_string())),
+    };
+    let csv_error = |e: csv::Error| {
+        let line = e.position().map(|p| p.line()).unwrap_or(0);
+        match e.kind() {
+            csv::ErrorKind::Io(io) => EmgTableError::Io { file: file.clone(), message: io.to_string() },
+            _ => EmgTableError::Csv { at: at(line, None), message: e.to_string() },
+        }
+    };
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_reader(reader);
+    let headers = rdr.headers().map_err(csv_error)?.clone();
+    let header_line = headers.position().map(|p| p.line()).unwrap_or(1);
+    let names: Vec<String> = headers.iter().map(str::to_string).collect();
+    if names.first().map(String::as_str) != Some(index.header()) {
+        let first = names.first().map(String::as_str).unwrap_or("");
+        return Err(EmgTableError::FirstColumnNotIndex { at: at(header_line, Some((1, first))), index });
+    }
+    if names.len() < 2 {
+        return Err(EmgTableError::NoMuscleColumns { at: at(header_line, None) });
+    }
+    for (c, name) in names.iter().enumerate().skip(1) {
+        if !valid_unit_names.iter().any(|v| v.as_ref() == name) {
+            let valid = valid_unit_names.iter().map(|v| v.as_ref()).collect::<Vec<_>>().join(", ");
+            return Err(EmgTableError::UnknownMuscle {
+                at: at(header_line, Some((c + 1, name))),
+                name: name.clone(),
+                valid,
+            });
+        }
+        if names[1..c].contains(name) {
+            return Err(EmgTableError::DuplicateMuscle { at: at(header_line, Some((c + 1, name))), name: name.clone() });
+        }
+    }
+
+    let mut index_values: Vec<f64> = Vec::new();
+    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); names.len() - 1];
+    for record in rdr.records() {
+        let record = record.map_err(csv_error)?;
+        let line = record.position().map(|p| p.line()).unwrap_or(0);
+        for (c, field) in record.iter().enumerate() {
+            let loc = || at(line, Some((c + 1, &names[c])));
+            let value: f64 = match field.parse::<f64>() {
+                Ok(v) if v.is_finite() => v,
+                _ => {
+                    let shown = if field.is_empty() { "(empty)".to_string() } else { field.to_string() };
+                    return Err(EmgTableError::NonNumeric { at: loc(), value: shown });
+                }
+            };
+            if c == 0 {
+                if let Some(&previous) = index_values.last() {
+                    if value <= previous {
+                        return Err(EmgTableError::IndexNotIncreasing { at: loc(), index, previous, value });
+                    }
+                }
+                index_values.push(value);
+            } else {
+                if !(0.0..=max_activation).contains(&value) {
+                    return Err(EmgTableError::OutOfRange { at: loc(), value, max: max_activation });
+                }
+                columns[c - 1].push(value);
+            }
+        }
+    }
+    if index_values.len() < 2 {
+        return Err(EmgTableError::TooFewRows { file, rows: index_values.len() });
+    }
+    let muscles = names.into_iter().skip(1).zip(columns).collect();
+    Ok(EmgColumns { file, index: index_values, muscles })
 }
 
 /// Activation splines of the muscle units that have EMG.
@@ -84,9 +225,7 @@ pub struct EmgTable {
 impl EmgTable {
     /// Reads a table file; `valid_unit_names` are the muscle units of the model.
     pub fn read_path<S: AsRef<str>>(path: impl AsRef<Path>, valid_unit_names: &[S]) -> Result<Self, EmgTableError> {
-        let path = path.as_ref();
-        let file = path.display().to_string();
-        let reader = std::fs::File::open(path).map_err(|e| EmgTableError::Io { file: file.clone(), message: e.to_string() })?;
+        let (reader, file) = open_table(path.as_ref())?;
         Self::from_reader(reader, &file, valid_unit_names)
     }
 
@@ -96,87 +235,14 @@ impl EmgTable {
         source: &str,
         valid_unit_names: &[S],
     ) -> Result<Self, EmgTableError> {
-        let file = source.to_string();
-        let at = |line: u64, column: Option<(usize, &str)>| TableLocation {
-            file: file.clone(),
-            line,
-            column: column.map(|(c, n)| (c, n.to_string())),
-        };
-        let csv_error = |e: csv::Error| {
-            let line = e.position().map(|p| p.line()).unwrap_or(0);
-            match e.kind() {
-                csv::ErrorKind::Io(io) => EmgTableError::Io { file: file.clone(), message: io.to_string() },
-                _ => EmgTableError::Csv { at: at(line, None), message: e.to_string() },
-            }
-        };
-        let mut rdr = csv::ReaderBuilder::new()
-            .has_headers(true)
-            .trim(csv::Trim::All)
-            .comment(Some(b'#'))
-            .from_reader(reader);
-        let headers = rdr.headers().map_err(csv_error)?.clone();
-        let header_line = headers.position().map(|p| p.line()).unwrap_or(1);
-        let names: Vec<String> = headers.iter().map(str::to_string).collect();
-        if names.first().map(String::as_str) != Some("elevation_deg") {
-            let first = names.first().map(String::as_str).unwrap_or("");
-            return Err(EmgTableError::FirstColumnNotElevation { at: at(header_line, Some((1, first))) });
-        }
-        if names.len() < 2 {
-            return Err(EmgTableError::NoMuscleColumns { at: at(header_line, None) });
-        }
-        for (c, name) in names.iter().enumerate().skip(1) {
-            if !valid_unit_names.iter().any(|v| v.as_ref() == name) {
-                let valid = valid_unit_names.iter().map(|v| v.as_ref()).collect::<Vec<_>>().join(", ");
-                return Err(EmgTableError::UnknownMuscle {
-                    at: at(header_line, Some((c + 1, name))),
-                    name: name.clone(),
-                    valid,
-                });
-            }
-            if names[1..c].contains(name) {
-                return Err(EmgTableError::DuplicateMuscle { at: at(header_line, Some((c + 1, name))), name: name.clone() });
-            }
-        }
-
-        let mut elevation_deg: Vec<f64> = Vec::new();
-        let mut columns: Vec<Vec<f64>> = vec![Vec::new(); names.len() - 1];
-        for record in rdr.records() {
-            let record = record.map_err(csv_error)?;
-            let line = record.position().map(|p| p.line()).unwrap_or(0);
-            for (c, field) in record.iter().enumerate() {
-                let loc = || at(line, Some((c + 1, &names[c])));
-                let value: f64 = match field.parse::<f64>() {
-                    Ok(v) if v.is_finite() => v,
-                    _ => {
-                        let shown = if field.is_empty() { "(empty)".to_string() } else { field.to_string() };
-                        return Err(EmgTableError::NonNumeric { at: loc(), value: shown });
-                    }
-                };
-                if c == 0 {
-                    if let Some(&previous) = elevation_deg.last() {
-                        if value <= previous {
-                            return Err(EmgTableError::AnglesNotIncreasing { at: loc(), previous, value });
-                        }
-                    }
-                    elevation_deg.push(value);
-                } else {
-                    if !(0.0..=1.0).contains(&value) {
-                        return Err(EmgTableError::OutOfRange { at: loc(), value });
-                    }
-                    columns[c - 1].push(value);
-                }
-            }
-        }
-        if elevation_deg.len() < 2 {
-            return Err(EmgTableError::TooFewRows { file, rows: elevation_deg.len() });
-        }
-        let curves = names[1..]
-            .iter()
-            .zip(columns)
+        let columns = read_emg_columns(reader, source, valid_unit_names, TableIndex::ElevationDeg, 1.0)?;
+        let EmgColumns { file, index: elevation_deg, muscles } = columns;
+        let curves = muscles
+            .into_iter()
             .map(|(name, values)| {
                 let spline = ActivationSpline::new(elevation_deg.clone(), values)
                     .expect("rows were checked: ≥ 2, increasing, finite");
-                (name.clone(), spline)
+                (name, spline)
             })
             .collect();
         Ok(EmgTable { source: file, elevation_deg, curves })
@@ -283,10 +349,10 @@ mod tests {
     #[test]
     fn angles_must_increase_strictly() {
         let e = read("elevation_deg,deltoid_middle\n0,0.1\n30,0.2\n30,0.3\n").unwrap_err();
-        assert!(matches!(e, EmgTableError::AnglesNotIncreasing { .. }));
+        assert!(matches!(e, EmgTableError::IndexNotIncreasing { .. }));
         assert!(e.to_string().contains("emg.csv:4, column 1 (`elevation_deg`)"), "{e}");
         let e = read("elevation_deg,deltoid_middle\n30,0.1\n0,0.2\n").unwrap_err();
-        assert!(matches!(e, EmgTableError::AnglesNotIncreasing { .. }));
+        assert!(matches!(e, EmgTableError::IndexNotIncreasing { .. }));
     }
 
     #[test]
@@ -310,7 +376,7 @@ mod tests {
         let e = read("elevation_deg,deltoid_middle,deltoid_middle\n0,0.1,0.1\n30,0.2,0.2\n").unwrap_err();
         assert!(matches!(e, EmgTableError::DuplicateMuscle { .. }), "{e}");
         let e = read("angle,deltoid_middle\n0,0.1\n30,0.2\n").unwrap_err();
-        assert!(matches!(e, EmgTableError::FirstColumnNotElevation { .. }), "{e}");
+        assert!(matches!(e, EmgTableError::FirstColumnNotIndex { .. }), "{e}");
         assert!(e.to_string().contains("emg.csv:1, column 1 (`angle`)"), "{e}");
         let e = read("elevation_deg\n0\n30\n").unwrap_err();
         assert!(matches!(e, EmgTableError::NoMuscleColumns { .. }), "{e}");
