@@ -2,9 +2,10 @@
 //! and its Python readers: header `name`, `version=1`, `nRows`, `nColumns` (time included),
 //! `inDegrees=no`, `endheader`, then a tab-separated `time` column and one column per quantity),
 //! one file per quantity and force-sharing method, and `work.csv` (positive and negative work per
-//! muscle, method and phase).
+//! muscle, method and phase). A frame without a converged solution is NaN in every table (its
+//! status and message are in `results.csv` and `poses.json`).
 //!
-//! - `forces_<method>.sto`: tension of each unit, N (NaN where the frame has no solution);
+//! - `forces_<method>.sto`: tension of each unit, N;
 //! - `activations_<method>.sto`: tension over the unit's force capacity at the pose, F/F_max;
 //! - `joint_reaction_<method>.sto`: the force of the humeral head on the glenoid, glenoid frame
 //!   (x anterior, y superior, z the outward normal; compression negative z), N;
@@ -41,15 +42,20 @@ pub fn write_motion_tables(dir: &Path, result: &AbductionResult, motion: &Motion
     let names = &result.unit_names;
     for &method in &result.methods {
         let frames: Vec<&PoseResult> = result.poses.iter().filter(|p| p.method == method).collect();
+        let converged = |p: &PoseResult| p.status == PoseStatus::Converged;
         let per_unit = |value: &dyn Fn(&crate::study::abduction::MuscleResult) -> f64| -> Vec<Vec<f64>> {
             frames
                 .iter()
-                .map(|p| names.iter().map(|n| p.muscles.iter().find(|m| &m.name == n).map_or(f64::NAN, value)).collect())
+                .map(|p| {
+                    names
+                        .iter()
+                        .map(|n| p.muscles.iter().find(|m| &m.name == n).filter(|_| converged(p)).map_or(f64::NAN, value))
+                        .collect()
+                })
                 .collect()
         };
-        let solved = |p: &PoseResult| p.status == PoseStatus::Converged || p.status == PoseStatus::NotConverged;
         let glenoid = |p: &PoseResult| -> Vec<f64> {
-            if !solved(p) {
+            if !converged(p) {
                 return vec![f64::NAN; 3];
             }
             // the head pushes the glenoid with −(force of the glenoid on the head)
@@ -74,7 +80,7 @@ pub fn write_motion_tables(dir: &Path, result: &AbductionResult, motion: &Motion
             (
                 "head_translation",
                 ["head_ap_mm", "head_si_mm", "head_normal_mm"].map(String::from).to_vec(),
-                frames.iter().map(|p| p.head_translation_mm.to_vec()).collect(),
+                frames.iter().map(|p| if converged(p) { p.head_translation_mm.to_vec() } else { vec![f64::NAN; 3] }).collect(),
             ),
             ("power", names.iter().map(|n| format!("{n}_w")).collect(), power),
         ];

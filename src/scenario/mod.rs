@@ -806,6 +806,27 @@ mod tests {
     }
 
     #[test]
+    fn a_motion_takes_its_defaults_and_excludes_the_sweep() {
+        let text = "[motion]\nfile = \"../data/thoracoscapular/ABD21.mot\"\nmodel = \"../data/thoracoscapular/TSM_subject_2kgWeight.osim\"\n";
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/test.toml");
+        let s = LoadedScenario::from_str(text, &path).unwrap();
+        let m = s.scenario.motion.as_ref().unwrap();
+        assert_eq!((m.every, m.filter_cutoff_hz, m.hand_mass_kg), (1, motion::DEFAULT_FILTER_CUTOFF_HZ, 0.0));
+        assert_eq!(m.phases, Some(motion::PhaseRule::SplitAtPeakElevation));
+        let resolved = s.resolved_toml();
+        assert!(resolved.contains("filter_cutoff_hz = 6.0") && !resolved.contains("[kinematics]"), "{resolved}");
+        assert!(LoadedScenario::from_str(&resolved, &path).is_ok());
+        let e = LoadedScenario::from_str(&format!("{text}[kinematics]\narm_mass_kg = 3.0\n"), &path).unwrap_err().to_string();
+        assert!(e.contains("[kinematics]") && e.contains("[motion]") && e.contains("test.toml"), "{e}");
+        for (extra, key) in [("every = 0\n", "motion.every"), ("filter_cutoff_hz = -1.0\n", "motion.filter_cutoff_hz"), ("hand_mass_kg = -2.0\n", "motion.hand_mass_kg")] {
+            let e = LoadedScenario::from_str(&format!("{text}{extra}"), &path).unwrap_err().to_string();
+            assert!(e.contains(key), "{extra}: {e}");
+        }
+        let e = LoadedScenario::from_str(&format!("{text}filter_hz = 6.0\n"), &path).unwrap_err().to_string();
+        assert!(e.contains("unknown field `filter_hz`"), "{e}");
+    }
+
+    #[test]
     fn resolved_scenario_round_trips_through_toml() {
         let s = parse("[load]\nhead_force_n = [0.0, 0.0, -500.0]\n").unwrap();
         let again = parse(&s.resolved_toml()).unwrap();

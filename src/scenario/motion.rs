@@ -18,7 +18,7 @@
 //! ```
 //!
 //! Defaults: `every = 1`, the whole file, `filter_cutoff_hz = 6` (Winter 2009, Biomechanics and
-//! Motor Control of Human Movement, 4th ed., ch. 3, data smoothing: about 6 Hz for the
+//! Motor Control of Human Movement, 4th ed., §3.4: about 6 Hz for the
 //! kinematics of the limbs in everyday movements; [`DEFAULT_FILTER_CUTOFF_HZ`]), `hand_mass_kg = 0`, phases split at the
 //! frame of peak humerothoracic elevation (`raise` up to it, `lower` after it). A scenario has
 //! `[kinematics]` or `[motion]`, not both. A `.csv` motion of ISB angles has no model, so no
@@ -29,7 +29,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-/// Low-pass cut-off of the coordinates, Hz: Winter 2009 (Biomechanics and Motor Control of Human Movement, 4th ed., ch. 3), limb kinematics.
+/// Low-pass cut-off of the coordinates, Hz: Winter 2009 (Biomechanics and Motor Control of Human Movement, 4th ed., §3.4; docs/MODEL.md §13), limb kinematics.
 pub const DEFAULT_FILTER_CUTOFF_HZ: f64 = 6.0;
 
 /// Whole-arm mass of a `.csv` motion (no model to take it from), kg: `[kinematics] arm_mass_kg`'s default.

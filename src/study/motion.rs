@@ -10,7 +10,7 @@
 //! with F_i the muscle's tension at the frame's solution and v_i = dℓ_i/dt the rate of its path
 //! length ℓ_i, differentiated from ℓ_i at every frame with the head at its seat (the head's
 //! sub-millimetre translation is left out of the rate: it would carry the solver's noise, not the
-//! motion's). Frames without a solution have no force: their power is NaN and a phase holding
+//! motion's). Frames without a converged solution have no force: their power is NaN and a phase holding
 //! one has NaN work (reported as incomplete), never a guess.
 
 use nalgebra::Vector3;
@@ -26,7 +26,7 @@ use crate::geometry::{GlenoidFrame, GRAVITY_M_PER_S2};
 use crate::signal::filter::derivative;
 use crate::signal::work::{muscle_power_w, phases_split_at_peak, work_by_phase, Phase, PhaseWork};
 
-use super::abduction::{PoseResult, StudyPose};
+use super::abduction::{PoseResult, PoseStatus, StudyPose};
 use super::StudyError;
 
 /// The checked motion of a study.
@@ -150,12 +150,21 @@ pub fn muscle_work(
     for &method in methods {
         let frames: Vec<&PoseResult> = poses.iter().filter(|p| p.method == method).collect();
         for (name, rate) in &length_rate_m_per_s {
-            let force: Vec<f64> =
-                frames.iter().map(|p| p.muscles.iter().find(|m| &m.name == name).map_or(f64::NAN, |m| m.force_n)).collect();
+            // only converged frames have forces in equilibrium (a not-converged frame's last iterate is not one)
+            let force: Vec<f64> = frames
+                .iter()
+                .map(|p| match p.status {
+                    PoseStatus::Converged => p.muscles.iter().find(|m| &m.name == name).map_or(f64::NAN, |m| m.force_n),
+                    _ => f64::NAN,
+                })
+                .collect();
             let power_w = muscle_power_w(&force, rate);
             let mut phases = Vec::new();
             for ph in &motion.phases {
-                let inside: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= ph.start_s && t[k] <= ph.end_s).collect();
+                // the frames bracketing the phase (its ends may fall between frames)
+                let first = (0..t.len()).rev().find(|&k| t[k] <= ph.start_s).unwrap_or(0);
+                let last = (0..t.len()).find(|&k| t[k] >= ph.end_s).unwrap_or(t.len() - 1);
+                let inside: Vec<usize> = (first..=last).collect();
                 let complete = inside.iter().all(|&k| power_w[k].is_finite());
                 let w = if complete && inside.len() >= 2 {
                     let ts: Vec<f64> = inside.iter().map(|&k| t[k]).collect();
