@@ -112,7 +112,12 @@ fn run(dir: &Path, text: &str) -> (i32, String, PathBuf) {
 fn every_frame_of_a_motion_balances_from_poses_json_with_its_inertia() {
     let dir = scratch("balance");
     let mot = repo_path("data/thoracoscapular/FLX21.mot");
-    let (code, stderr, out) = run(&dir, &motion_scenario(&mot, "every = 25\nstart_s = 1.0\nend_s = 4.0\n"));
+    // a synthetic EMG over the window (validation only: it must not change the forces)
+    let emg = dir.join("emg.csv");
+    let rows: String = (0..=40).map(|i| { let t = 1.0 + 0.075 * i as f64; format!("{t},{}\n", 0.3 + 0.2 * (2.0 * t).sin()) }).collect();
+    std::fs::write(&emg, format!("time_s,deltoid_middle\n{rows}")).unwrap();
+    let extra = format!("every = 25\nstart_s = 1.0\nend_s = 4.0\nemg_validation_file = {:?}\n", emg.display().to_string());
+    let (code, stderr, out) = run(&dir, &motion_scenario(&mot, &extra));
     assert!(code == 0 || code == 3, "{stderr}");
     let poses: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("poses.json")).unwrap()).unwrap();
     let poses = poses["poses"].as_array().unwrap();
@@ -153,6 +158,14 @@ fn every_frame_of_a_motion_balances_from_poses_json_with_its_inertia() {
     }
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert!(csv.starts_with("method,time_s,elevation_deg"), "{}", &csv[..80]);
+    let agreement = std::fs::read_to_string(out.join("emg_agreement.csv")).unwrap();
+    let row: Vec<&str> = agreement.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(&row[..2], ["stress", "deltoid_middle"], "{agreement}");
+    if row[6] == "\"\"" {
+        let (r, r_max): (f64, f64) = (row[2].parse().unwrap(), row[3].parse().unwrap());
+        // r_max is the largest over lags that include 0
+        assert!(r.abs() <= 1.0 && r_max >= r - 1e-12 && r_max <= 1.0, "{agreement}");
+    }
     let sto = std::fs::read_to_string(out.join("forces_stress.sto")).unwrap();
     assert!(sto.starts_with("forces_stress\nversion=1\nnRows="), "{}", &sto[..60]);
     let _ = std::fs::remove_dir_all(&dir);
@@ -175,52 +188,46 @@ fn assert_bad(name: &str, text: &str, mot: Option<&str>, expected: &[&str]) {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// ABD21 with line `n` (1-based, data rows start after `endheader` and the labels) edited.
-fn edited(f: impl Fn(usize, &str) -> String) -> String {
-    abd21().lines().enumerate().map(|(i, l)| f(i + 1, l) + "\n").collect()
+/// ABD21 with one cell replaced: data row `row` (1-based), column `col` (0 = time).
+fn with_cell(row: usize, col: usize, value: &str) -> String {
+    let text = abd21();
+    let labels = text.lines().position(|l| l.starts_with("time")).unwrap() + 1;
+    text.lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i + 1 == labels + row {
+                let mut cells: Vec<String> = l.split_whitespace().map(String::from).collect();
+                cells[col] = value.into();
+                cells.join("\t") + "\n"
+            } else {
+                l.to_string() + "\n"
+            }
+        })
+        .collect()
 }
 
 #[test]
 fn bad_motions_are_refused_naming_file_column_and_row() {
     let base = motion_scenario(Path::new("MOT"), "every = 10");
-    let labels = abd21().lines().position(|l| l.starts_with("time")).unwrap() + 1;
+    let text = abd21();
+    let header = text.lines().find(|l| l.starts_with("time")).unwrap();
     // a column the model does not have
-    let renamed = edited(|n, l| if n == labels { l.replacen("clav_prot", "clav_protraction", 1) } else { l.to_string() });
+    let renamed = text.replacen(header, &header.replacen("clav_prot", "clav_protraction", 1), 1);
     assert_bad("column", &base, Some(&renamed), &["bad.mot", "clav_protraction", "not a coordinate"]);
     // NaN in the 5th data row
-    let nan = edited(|n, l| {
-        if n == labels + 5 {
-            let mut cells: Vec<String> = l.split_whitespace().map(String::from).collect();
-            cells[3] = "NaN".into();
-            cells.join("\t")
-        } else {
-            l.to_string()
-        }
-    });
-    assert_bad("nan", &base, Some(&nan), &["bad.mot", "row 5"]);
+    assert_bad("nan", &base, Some(&with_cell(5, 3, "NaN")), &["bad.mot", "row 5"]);
     // time going back at the 7th data row
-    let back = edited(|n, l| {
-        if n == labels + 7 {
-            let mut cells: Vec<String> = l.split_whitespace().map(String::from).collect();
-            cells[0] = "0.01".into();
-            cells.join("\t")
-        } else {
-            l.to_string()
-        }
-    });
-    assert_bad("time", &base, Some(&back), &["bad.mot", "row 7", "time"]);
+    assert_bad("time", &base, Some(&with_cell(7, 0, "0.01")), &["bad.mot", "row 7", "time"]);
     // shoulder elevation beyond the model's range (−44.7° to 145°) in the 3rd data row
-    let col = abd21().lines().nth(labels - 1).unwrap().split_whitespace().position(|c| c == "shoulder_elv").unwrap();
-    let range = edited(|n, l| {
-        if n == labels + 3 {
-            let mut cells: Vec<String> = l.split_whitespace().map(String::from).collect();
-            cells[col] = "170.0".into();
-            cells.join("\t")
-        } else {
-            l.to_string()
-        }
-    });
-    assert_bad("range", &base, Some(&range), &["bad.mot", "row 3", "shoulder_elv"]);
+    let col = header.split_whitespace().position(|c| c == "shoulder_elv").unwrap();
+    assert_bad("range", &base, Some(&with_cell(3, col, "170.0")), &["bad.mot", "row 3", "shoulder_elv"]);
+    // an EMG table that does not cover the motion's frames
+    let dir = scratch("emg-file");
+    let emg = dir.join("short_emg.csv");
+    std::fs::write(&emg, "time_s,deltoid_middle\n0.0,0.1\n1.0,0.2\n").unwrap();
+    let short = base.replacen("every = 10", &format!("every = 10\nemg_validation_file = {:?}", emg.display().to_string()), 1);
+    assert_bad("emg", &short, Some(&abd21()), &["motion.emg_validation_file", "short_emg.csv"]);
+    let _ = std::fs::remove_dir_all(&dir);
     // [kinematics] and [motion] together
     let both = format!("{base}[kinematics]\narm_mass_kg = 3.0\n");
     assert_bad("both", &both, Some(&abd21()), &["scenario.toml", "[kinematics]", "[motion]"]);

@@ -10,7 +10,9 @@
 //! - `joint_reaction_<method>.sto`: the force of the humeral head on the glenoid, glenoid frame
 //!   (x anterior, y superior, z the outward normal; compression negative z), N;
 //! - `head_translation_<method>.sto`: head-centre translation from the seat, glenoid frame, mm;
-//! - `power_<method>.sto`: each unit's power P = −v·F, W (shortening positive; study::motion).
+//! - `power_<method>.sto`: each unit's power P = −v·F, W (shortening positive; study::motion);
+//! - `emg_agreement.csv` (with `[motion] emg_validation_file`): per method and EMG'd unit, Pearson r,
+//!   r_max and its lag (+: the model lags) within the window.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -109,6 +111,24 @@ pub fn write_motion_tables(dir: &Path, result: &AbductionResult, motion: &Motion
     }
     write_atomic(&dir.join("work.csv"), csv.as_bytes())?;
     written.push("work.csv".into());
+    if !motion.emg_agreement.is_empty() {
+        let mut csv = String::from("method,muscle,r,r_max,lag_s,max_lag_s,note\n");
+        for a in &motion.emg_agreement {
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{},{},\"{}\"",
+                a.method,
+                a.muscle,
+                format_f64(a.r),
+                format_f64(a.r_max),
+                format_f64(a.lag_s),
+                format_f64(motion.emg_max_lag_s),
+                a.note.replace('"', "'")
+            );
+        }
+        write_atomic(&dir.join("emg_agreement.csv"), csv.as_bytes())?;
+        written.push("emg_agreement.csv".into());
+    }
     Ok(written)
 }
 

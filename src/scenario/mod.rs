@@ -628,6 +628,12 @@ impl LoadedScenario {
             if !file.is_file() {
                 return Err(self.invalid("motion.file", format!("motion file {} does not exist", file.display())));
             }
+            if let Some(emg) = &m.emg_validation_file {
+                let emg = self.resolve(emg);
+                if !emg.is_file() {
+                    return Err(self.invalid("motion.emg_validation_file", format!("EMG file {} does not exist", emg.display())));
+                }
+            }
             if let Some(model) = &m.model {
                 let model = self.resolve(model);
                 if !model.is_file() {

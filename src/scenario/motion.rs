@@ -15,12 +15,15 @@
 //! # name = "raise"
 //! # start_s = 0.0
 //! # end_s = 2.1
+//! # emg_validation_file = "emg_over_time.csv"          # optional: EMG to compare activations with (time_s + units)
+//! # emg_max_lag_s = 0.2                                 # lag window of r_max, s
 //! ```
 //!
 //! Defaults: `every = 1`, the whole file, `filter_cutoff_hz = 6` (Winter 2009, Biomechanics and
 //! Motor Control of Human Movement, 4th ed., §3.4: about 6 Hz for the
 //! kinematics of the limbs in everyday movements; [`DEFAULT_FILTER_CUTOFF_HZ`]), `hand_mass_kg = 0`, phases split at the
-//! frame of peak humerothoracic elevation (`raise` up to it, `lower` after it). A scenario has
+//! frame of peak humerothoracic elevation (`raise` up to it, `lower` after it), no EMG
+//! validation, `emg_max_lag_s = 0.2` ([`DEFAULT_EMG_MAX_LAG_S`]). A scenario has
 //! `[kinematics]` or `[motion]`, not both. A `.csv` motion of ISB angles has no model, so no
 //! segment inertia: its loads are the sweep's (the straight arm's weight, [`CSV_ARM_MASS_KG`])
 //! plus the hand mass's weight, quasi-static.
@@ -70,6 +73,22 @@ pub struct MotionConfig {
     /// Phases by time (instead of `phases`): name, start_s, end_s.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub phase: Vec<PhaseConfig>,
+    /// A time-indexed EMG table (`time_s` + one column per unit, fractions of MVC) to compare the
+    /// model's activations with, never an input to the sharing; it must cover the frames kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub emg_validation_file: Option<PathBuf>,
+    /// Largest lag of the cross-correlation r_max, s. Default [`DEFAULT_EMG_MAX_LAG_S`].
+    #[serde(default = "default_max_lag")]
+    pub emg_max_lag_s: f64,
+}
+
+/// Window of lags for r_max, s: twice the longest electromechanical delay of skeletal muscle
+/// (30–100 ms, Cavanagh & Komi 1979, Eur J Appl Physiol 42:159), so that a model activity leading
+/// or lagging the EMG by that delay is found inside the window.
+pub const DEFAULT_EMG_MAX_LAG_S: f64 = 0.2;
+
+fn default_max_lag() -> f64 {
+    DEFAULT_EMG_MAX_LAG_S
 }
 
 /// A rule that finds the phases from the motion itself.
@@ -126,6 +145,9 @@ impl MotionConfig {
             if b <= a {
                 return bad("end_s", format!("{b} s must be after start_s = {a} s"));
             }
+        }
+        if !(self.emg_max_lag_s.is_finite() && self.emg_max_lag_s >= 0.0) {
+            return bad("emg_max_lag_s", format!("must be a finite time ≥ 0 (s), got {}", self.emg_max_lag_s));
         }
         if !self.phase.is_empty() && self.phases.is_some() {
             return bad("phases", "give either `phases = \"split_at_peak_elevation\"` or [[motion.phase]] tables, not both".into());

@@ -216,6 +216,8 @@ pub struct AbductionSetup {
 pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     let s = &loaded.scenario;
     let file = loaded.path.display().to_string();
+    let units =
+        muscle_units(&s.muscles, &s.muscle).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let (kinematics, motion, poses, arm_mass_kg) = match &s.motion {
         None => {
             let kinematics = s
@@ -236,14 +238,12 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
             (Some(kinematics), None, poses, mass)
         }
         Some(config) => {
-            let (motion, poses) = super::motion::setup(loaded, config)?;
+            let (motion, poses) = super::motion::setup(loaded, config, &units)?;
             let mass = motion.arm_mass_kg;
             (None, Some(motion), poses, mass)
         }
     };
     let body_weight_n = arm_mass_kg / ARM_MASS_FRACTION * GRAVITY_M_PER_S2;
-    let units =
-        muscle_units(&s.muscles, &s.muscle).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let frame = GlenoidFrame::new(s.implant.version_deg, s.implant.inclination_deg)
         .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let rim = ImplantRim { glenoid_radius_mm: s.implant.glenoid_radius_mm, rim_si_mm: s.implant.rim_si_mm, rim_ap_mm: s.implant.rim_ap_mm };

@@ -12,6 +12,10 @@
 //! sub-millimetre translation is left out of the rate: it would carry the solver's noise, not the
 //! motion's). Frames without a converged solution have no force: their power is NaN and a phase holding
 //! one has NaN work (reported as incomplete), never a guess.
+//!
+//! With `[motion] emg_validation_file`, each EMG'd unit's activation F/F_max is compared with its
+//! EMG resampled to the frames: Pearson r and the largest cross-correlation r_max over lags within
+//! `emg_max_lag_s`, with its lag (`signal::agreement`); validation only, not an input to sharing.
 
 use nalgebra::Vector3;
 
@@ -24,7 +28,9 @@ use crate::scenario::motion::{MotionConfig, CSV_ARM_MASS_KG};
 use crate::scenario::LoadedScenario;
 use crate::geometry::{GlenoidFrame, GRAVITY_M_PER_S2};
 use crate::signal::filter::derivative;
+use crate::signal::agreement::{max_cross_correlation, pearson_r};
 use crate::signal::work::{muscle_power_w, phases_split_at_peak, work_by_phase, Phase, PhaseWork};
+use crate::input::emg_time_table::EmgTimeSeries;
 
 use super::abduction::{PoseResult, PoseStatus, StudyPose};
 use super::StudyError;
@@ -42,10 +48,14 @@ pub struct MotionSetup {
     pub phases: Vec<Phase>,
     /// Mass the humerus carries (segments + hand mass), kg.
     pub arm_mass_kg: f64,
+    /// Measured EMG at the kept frames, for validation only.
+    pub emg: Option<EmgTimeSeries>,
+    /// Lag window of r_max, s.
+    pub emg_max_lag_s: f64,
 }
 
 /// The `[motion]` of `loaded` read, filtered and differentiated: the study's poses.
-pub fn setup(loaded: &LoadedScenario, config: &MotionConfig) -> Result<(MotionSetup, Vec<StudyPose>), StudyError> {
+pub fn setup(loaded: &LoadedScenario, config: &MotionConfig, units: &[MuscleUnit]) -> Result<(MotionSetup, Vec<StudyPose>), StudyError> {
     let scenario = loaded.path.display().to_string();
     let input = |key: &str, e: &dyn std::fmt::Display| StudyError::Input { file: scenario.clone(), message: format!("{key}: {e}") };
     let file = loaded.resolve(&config.file);
@@ -101,7 +111,15 @@ pub fn setup(loaded: &LoadedScenario, config: &MotionConfig) -> Result<(MotionSe
         }
         config.phase.iter().map(|p| Phase { name: p.name.clone(), start_s: p.start_s, end_s: p.end_s }).collect()
     };
-    Ok((MotionSetup { file: name, times_s, dynamics, phases, arm_mass_kg }, poses))
+    let emg = match &config.emg_validation_file {
+        Some(path) => {
+            let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
+            let table = EmgTimeSeries::read_path(loaded.resolve(path), &names).map_err(|e| input("motion.emg_validation_file", &e))?;
+            Some(table.resample(&times_s).map_err(|e| input("motion.emg_validation_file", &format!("{e} (the motion's frames run {t0} s to {t1} s)")))?)
+        }
+        None => None,
+    };
+    Ok((MotionSetup { file: name, times_s, dynamics, phases, arm_mass_kg, emg, emg_max_lag_s: config.emg_max_lag_s }, poses))
 }
 
 /// Power and work of one muscle under one method.
@@ -124,6 +142,24 @@ pub struct MotionResult {
     pub length_rate_m_per_s: Vec<(String, Vec<f64>)>,
     /// Per method and unit.
     pub work: Vec<MuscleWork>,
+    /// Agreement of each EMG'd unit's activation F/F_max with its EMG, per method.
+    pub emg_agreement: Vec<EmgAgreement>,
+    /// Lag window of r_max, s.
+    pub emg_max_lag_s: f64,
+}
+
+/// How one unit's model activation agrees with its measured EMG under one method.
+#[derive(Debug, Clone)]
+pub struct EmgAgreement {
+    pub method: &'static str,
+    pub muscle: String,
+    /// Pearson r at zero lag (NaN with `note` when it cannot be computed).
+    pub r: f64,
+    /// Largest cross-correlation over |lag| ≤ the window, and its lag (+: the model lags), s.
+    pub r_max: f64,
+    pub lag_s: f64,
+    /// Why r is missing (frames without a solution, a constant signal), empty otherwise.
+    pub note: String,
 }
 
 /// Power and work of every unit under every method (module docs). `poses` holds each method's
@@ -178,5 +214,45 @@ pub fn muscle_work(
             work.push(MuscleWork { method, muscle: name.clone(), power_w, phases });
         }
     }
-    Ok(MotionResult { times_s: t.clone(), phases: motion.phases.clone(), length_rate_m_per_s, work })
+    let mut emg_agreement = Vec::new();
+    if let Some(emg) = &motion.emg {
+        let dt = if t.len() > 1 { (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64 } else { f64::NAN };
+        for &method in methods {
+            let frames: Vec<&PoseResult> = poses.iter().filter(|p| p.method == method).collect();
+            for (name, measured) in &emg.muscles {
+                let activation: Vec<f64> = frames
+                    .iter()
+                    .map(|p| match p.status {
+                        PoseStatus::Converged => p
+                            .muscles
+                            .iter()
+                            .find(|m| &m.name == name)
+                            .filter(|m| m.max_force_n > 0.0)
+                            .map_or(f64::NAN, |m| m.force_n / m.max_force_n),
+                        _ => f64::NAN,
+                    })
+                    .collect();
+                let missing = activation.iter().filter(|a| !a.is_finite()).count();
+                let metrics = if missing > 0 {
+                    Err(format!("{missing} of {} frames without a converged solution", activation.len()))
+                } else {
+                    pearson_r(&activation, measured)
+                        .and_then(|r| max_cross_correlation(&activation, measured, dt, motion.emg_max_lag_s).map(|l| (r, l)))
+                        .map_err(|e| e.to_string())
+                };
+                emg_agreement.push(match metrics {
+                    Ok((r, l)) => EmgAgreement { method, muscle: name.clone(), r, r_max: l.r_max, lag_s: l.lag_s, note: String::new() },
+                    Err(note) => EmgAgreement { method, muscle: name.clone(), r: f64::NAN, r_max: f64::NAN, lag_s: f64::NAN, note },
+                });
+            }
+        }
+    }
+    Ok(MotionResult {
+        times_s: t.clone(),
+        phases: motion.phases.clone(),
+        length_rate_m_per_s,
+        work,
+        emg_agreement,
+        emg_max_lag_s: motion.emg_max_lag_s,
+    })
 }
