@@ -11,6 +11,11 @@
 //!   nearest each), one row per method, one colour scale for all panels, with the
 //!   head-centre trajectory (AP vs SI translation over the sweep, true scale) drawn on it.
 //!
+//! A measured motion's figures are drawn over time instead of elevation, and add `muscle_power`
+//! (each unit's power P = −v·F over time), `work_per_phase` (positive and negative work per unit
+//! as bars, one panel per phase) and, with an EMG validation table, `emg_agreement` (r and r_max
+//! per EMG'd unit as bars).
+//!
 //! Only converged poses are drawn: a line is broken where a pose has no converged solution,
 //! and every figure's caption says which poses were left out. Text in PNGs is drawn with the
 //! bundled DejaVu Sans (`assets/fonts/`), so no system font library is needed; the SVGs name
@@ -557,6 +562,54 @@ fn motion_plots(result: &AbductionResult, motion: &MotionResult, legend: &[(Stri
         ),
         figure("Muscle work per phase", unit_axis, work_panels, (phases, 1), (1400, 420)),
     ));
+    if !motion.emg_agreement.is_empty() {
+        let units: Vec<String> = motion.emg_agreement.iter().fold(Vec::new(), |mut v, a| {
+            if !v.contains(&a.muscle) {
+                v.push(a.muscle.clone());
+            }
+            v
+        });
+        let metric_panel = |title: &str, value: &dyn Fn(&crate::study::motion::EmgAgreement) -> f64| Panel {
+            title: title.to_string(),
+            y_desc: "correlation".into(),
+            lines: colours
+                .iter()
+                .enumerate()
+                .map(|(i, &(method, colour))| {
+                    let points: Vec<(f64, f64)> = units
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(u, name)| {
+                            motion.emg_agreement.iter().find(|a| a.method == method && &a.muscle == name).map(|a| (u as f64, value(a)))
+                        })
+                        .filter(|p| p.1.is_finite())
+                        .collect();
+                    Line { colour, width: line_width(i, n_methods), segments: vec![points], constrained: Vec::new() }
+                })
+                .collect(),
+            from_zero: true,
+            min_span: 0.0,
+            secondary: None,
+            bars: true,
+        };
+        let k = units.len();
+        let panels = vec![
+            metric_panel("Pearson r (no lag)", &|a| a.r),
+            metric_panel(&format!("r_max over lags within ±{} s", motion.emg_max_lag_s), &|a| a.r_max),
+        ];
+        let axis = XAxis { desc: "muscle unit".into(), range: (-0.5, k.max(1) as f64 - 0.5), categories: Some(units.clone()) };
+        out.push((
+            (
+                "emg_agreement".to_string(),
+                "Model activation against measured EMG".to_string(),
+                format!(
+                    "Agreement of each EMG'd unit's model activation F/F_max with its measured EMG over the motion's frames: Pearson r, and the largest cross-correlation r_max over lags within ±{} s (its lag in emg_agreement.csv, + when the model lags); one colour per force-sharing method; no bar where a frame has no converged solution.",
+                    motion.emg_max_lag_s
+                ),
+            ),
+            figure("Model activation against measured EMG", axis, panels, (2, 1), (900, 380)),
+        ));
+    }
     out
 }
 
