@@ -106,14 +106,15 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
     if bad.is_empty() {
         h.push_str("<p>None.</p>\n");
     } else {
-        h.push_str("<table>\n<tr><th class=\"l\">method</th><th>elevation (°)</th><th class=\"l\">status</th><th>iterations</th><th class=\"l\">message</th></tr>\n");
+        h.push_str("<table>\n<tr><th class=\"l\">method</th><th>elevation (°)</th><th>time (s)</th><th class=\"l\">status</th><th>iterations</th><th class=\"l\">message</th></tr>\n");
         for p in &bad {
             let status = serde_json::to_value(p.status).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default();
             let _ = writeln!(
                 h,
-                "<tr><td class=\"l\">{}</td><td>{}</td><td class=\"l\">{}</td><td>{}</td><td class=\"msg\">{}</td></tr>",
+                "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td><td>{}</td><td class=\"msg\">{}</td></tr>",
                 escape_markup(p.method),
                 p.elevation_deg,
+                p.time_s.map_or_else(|| "–".to_string(), |t| t.to_string()),
                 escape_markup(&status),
                 p.record.iterations,
                 escape_markup(p.message.as_deref().unwrap_or(""))
