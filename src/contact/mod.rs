@@ -230,9 +230,11 @@ impl ContactState {
 /// Solves the contact LCP at head centre `c` (glenoid frame), starting from the active set
 /// `warm_active` (local surface nodes) of a neighbouring solution if given.
 ///
-/// Nodes farther than the candidate margin from the head are left out of the LCP; if the
-/// largest surface displacement turns out to exceed half the margin, the solve is repeated
-/// with a doubled margin, so that no excluded node could have come into contact.
+/// Each pass is the candidate search, the LCP on the candidates, then the state (forces,
+/// displacements, energy, force and stiffness on the head). Nodes farther than the candidate
+/// margin from the head are left out of the LCP; if the largest surface displacement turns out
+/// to exceed half the margin, the solve is repeated with a doubled margin, so that no excluded
+/// node could have come into contact.
 pub fn solve_contact(
     compliance: &mut SurfaceCompliance,
     head_centre_mm: Vector3<f64>,
@@ -240,29 +242,17 @@ pub fn solve_contact(
     warm_active: &[usize],
     settings: &ContactSettings,
 ) -> Result<ContactState, ContactError> {
-    let mut settings = *settings;
+    let mut margin_mm = settings.candidate_margin_mm;
     loop {
-        let state = solve_contact_within_margin(compliance, head_centre_mm, head_radius_mm, warm_active, &settings)?;
-        if state.max_displacement_mm <= 0.5 * settings.candidate_margin_mm {
+        let cands = Candidates::find(compliance.surface, head_centre_mm, head_radius_mm, margin_mm);
+        let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()] };
+        let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
+        let state = assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head_radius_mm)?;
+        if state.max_displacement_mm <= 0.5 * margin_mm {
             return Ok(state);
         }
-        settings.candidate_margin_mm *= 2.0;
+        margin_mm *= 2.0;
     }
-}
-
-/// One contact solve with a fixed candidate margin: the candidate search, the LCP on the
-/// candidates, then the state (forces, displacements, energy, force and stiffness on the head).
-fn solve_contact_within_margin(
-    compliance: &mut SurfaceCompliance,
-    head_centre_mm: Vector3<f64>,
-    head_radius_mm: f64,
-    warm_active: &[usize],
-    settings: &ContactSettings,
-) -> Result<ContactState, ContactError> {
-    let cands = Candidates::find(compliance.surface, head_centre_mm, head_radius_mm, settings.candidate_margin_mm);
-    let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()] };
-    let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
-    assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head_radius_mm)
 }
 
 /// The surface nodes that may touch the head: rigid gap g⁰ = ρ − R below the margin.

@@ -901,7 +901,7 @@ pub(crate) mod test_data {
     use crate::geometry::GlenoidFrame;
     use crate::mesh::generator::{generate_cap, CapGeometry, MeshControls};
     use crate::mesh::GlenoidMesh;
-    use crate::solve::pose::PoseRecord;
+    use crate::solve::pose::unsolved_record;
     use crate::study::abduction::{AbductionResult, MuscleResult, PoseResult, PoseStatus};
     use crate::study::{MeshSummary, PhaseTimes};
 
@@ -957,7 +957,7 @@ pub(crate) mod test_data {
             glenohumeral_elevation_deg: e * 2.0 / 3.0,
             status,
             message: (status != PoseStatus::Converged).then(|| format!("synthetic {status:?} at {e}° <&>")),
-            record: PoseRecord::default(),
+            record: unsolved_record(),
             profile: Default::default(),
             rim_check: None,
             head_centre_mm: [0.0; 3],

@@ -465,48 +465,25 @@ pub fn default_units() -> Result<Vec<MuscleUnit>, MuscleConfigError> {
 mod tests {
     use super::*;
 
+    /// The unit names of a set, in order.
+    fn names(units: &[MuscleUnitConfig]) -> Vec<&str> {
+        units.iter().map(|u| u.name.as_str()).collect()
+    }
+
+    const SUBSCAPULARIS: [&str; 3] = ["subscapularis_superior", "subscapularis_middle", "subscapularis_inferior"];
+    const DELTOID: [&str; 3] = ["deltoid_anterior", "deltoid_middle", "deltoid_posterior"];
+
     #[test]
     fn default_file_has_the_eleven_tsm_units_in_order() {
-        let units = default_muscles().unwrap();
-        let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
-        assert_eq!(
-            names,
-            [
-                "subscapularis_superior",
-                "subscapularis_middle",
-                "subscapularis_inferior",
-                "supraspinatus_anterior",
-                "supraspinatus_posterior",
-                "infraspinatus_superior",
-                "infraspinatus_inferior",
-                "teres_minor",
-                "deltoid_anterior",
-                "deltoid_middle",
-                "deltoid_posterior"
-            ]
-        );
+        let cuff = ["supraspinatus_anterior", "supraspinatus_posterior", "infraspinatus_superior", "infraspinatus_inferior", "teres_minor"];
+        assert_eq!(names(&default_muscles().unwrap()), [&SUBSCAPULARIS[..], &cuff, &DELTOID].concat());
     }
 
     #[test]
     fn mobl_arms_set_keeps_its_ten_units() {
         let cfg = MusclesConfig { set: MuscleSet::MoblArms, ..Default::default() };
-        let units = resolve_muscle_units(&cfg, &[]).unwrap();
-        let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
-        assert_eq!(
-            names,
-            [
-                "subscapularis_superior",
-                "subscapularis_middle",
-                "subscapularis_inferior",
-                "supraspinatus",
-                "infraspinatus_superior",
-                "infraspinatus_middle",
-                "infraspinatus_inferior",
-                "deltoid_anterior",
-                "deltoid_middle",
-                "deltoid_posterior"
-            ]
-        );
+        let cuff = ["supraspinatus", "infraspinatus_superior", "infraspinatus_middle", "infraspinatus_inferior"];
+        assert_eq!(names(&resolve_muscle_units(&cfg, &[]).unwrap()), [&SUBSCAPULARIS[..], &cuff, &DELTOID].concat());
     }
 
     #[test]

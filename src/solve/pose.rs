@@ -37,9 +37,6 @@ use crate::solve::sharing_data::{share, SharingData};
 
 pub use crate::solve::sharing_data::{CoContraction, PoseSharing};
 
-/// The record of a pose's solve: the driver's record, with the pose's active-set counters.
-pub type PoseRecord = NewtonRecord;
-
 /// Everything fixed at one pose.
 pub struct PoseInput<'a> {
     pub units: &'a [MuscleUnit],
@@ -388,22 +385,10 @@ pub fn unsolved_record() -> NewtonRecord {
 /// Solves the humerus's equilibrium at one pose from the head centre `start_mm` and the
 /// contact set `warm_active`. Returns the last evaluation and the record;
 /// `record.converged` says whether it is a solution. `control` carries the stop flag and
-/// whether to retry once from the seating predictor.
-pub fn solve_pose(
-    input: &PoseInput,
-    compliance: &mut SurfaceCompliance,
-    start_mm: Vector3<f64>,
-    warm_active: &[usize],
-    contact_settings: &ContactSettings,
-    settings: &NewtonSettings,
-    control: NewtonControl,
-) -> Result<(PoseEvaluation, NewtonRecord), PoseError> {
-    solve_pose_profiled(input, compliance, start_mm, warm_active, contact_settings, settings, control, &mut PoseProfile::default())
-}
-
-/// [`solve_pose`], adding what it spent to `profile` (its wall time included).
+/// whether to retry once from the seating predictor. What the pose spent is added to
+/// `profile` (its wall time included).
 #[allow(clippy::too_many_arguments)]
-pub fn solve_pose_profiled(
+pub fn solve_pose(
     input: &PoseInput,
     compliance: &mut SurfaceCompliance,
     start_mm: Vector3<f64>,
@@ -433,7 +418,7 @@ pub fn solve_pose_profiled(
 }
 
 /// The head seated rigidly along the resultant: c and the muscle + load resultant there.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy)]
 pub struct RigidSeat {
     /// Head centre, scapula frame, mm.
     pub head_centre_mm: Vector3<f64>,

@@ -28,7 +28,7 @@ use crate::sharing::settings::{EmgOutsideRange, SharingMethod, SharingSettings};
 use crate::sharing::{ImplantRim, SharingError, StabilityLimit};
 use crate::solve::newton::Retry;
 use crate::scenario::Predictor;
-use crate::solve::pose::{rigid_seat, rim_check, solve_pose_profiled, unsolved_record, CoContraction, PoseError, PoseInput, PoseProfile, PoseSharing, LARGE_STEP_MM};
+use crate::solve::pose::{rigid_seat, rim_check, solve_pose, unsolved_record, CoContraction, PoseError, PoseInput, PoseProfile, PoseSharing, LARGE_STEP_MM};
 use crate::solve::{NewtonControl, NewtonRecord, NewtonSettings};
 
 use super::profile::SweepProfile;
@@ -389,7 +389,7 @@ pub fn run_abduction_on(
             }
             let solve_control = NewtonControl { cancel: control.cancel, retry: Retry::OnceFromRestart };
             let outcome =
-                solve_pose_profiled(&input, &mut compliance, pose_start, &warm, &contact_settings, &newton, solve_control, &mut profile);
+                solve_pose(&input, &mut compliance, pose_start, &warm, &contact_settings, &newton, solve_control, &mut profile);
             profile.wall_s = t_pose.elapsed().as_secs_f64();
             if matches!(outcome, Err(PoseError::Cancelled)) {
                 return Err(StudyError::Cancelled);

@@ -126,27 +126,30 @@ pub struct StudyProfile {
 impl StudyProfile {
     /// The sum of `profiles`, each with its variant's "id (label)".
     pub fn new<'a>(profiles: impl IntoIterator<Item = (String, &'a SweepProfile)>) -> Self {
-        let mut s = StudyProfile::default();
-        let mut slowest: Option<(String, &SweepProfile)> = None;
-        for (name, p) in profiles {
-            s.variants += 1;
-            s.poses += p.poses;
-            s.converged += p.converged;
-            s.beyond_rim += p.beyond_rim;
-            s.sweep_s += p.sweep_s;
-            s.other_s += p.other_s;
-            s.newton_iterations += p.newton_iterations;
-            s.line_search_cuts += p.line_search_cuts;
-            s.totals.add(&p.totals);
-            if slowest.as_ref().is_none_or(|(_, b)| p.sweep_s > b.sweep_s) {
-                slowest = Some((name, p));
+        let list: Vec<(String, &SweepProfile)> = profiles.into_iter().collect();
+        let count = |f: fn(&SweepProfile) -> usize| list.iter().map(|(_, p)| f(p)).sum::<usize>();
+        let seconds = |f: fn(&SweepProfile) -> f64| list.iter().map(|(_, p)| f(p)).sum::<f64>();
+        let mut totals = PoseProfile::default();
+        list.iter().for_each(|(_, p)| totals.add(&p.totals));
+        let mut slowest: Option<&(String, &SweepProfile)> = None;
+        for v in &list {
+            if slowest.is_none_or(|b| v.1.sweep_s > b.1.sweep_s) {
+                slowest = Some(v);
             }
         }
-        if let Some((name, p)) = slowest {
-            s.slowest_variant = format!("{name}: sweep {:.1} s", p.sweep_s);
-            s.slowest_pose = format!("{name}: {} in {:.2} s", p.slowest_pose, p.max_pose_s);
+        StudyProfile {
+            variants: list.len(),
+            poses: count(|p| p.poses),
+            converged: count(|p| p.converged),
+            beyond_rim: count(|p| p.beyond_rim),
+            sweep_s: seconds(|p| p.sweep_s),
+            totals,
+            other_s: seconds(|p| p.other_s),
+            newton_iterations: count(|p| p.newton_iterations),
+            line_search_cuts: count(|p| p.line_search_cuts),
+            slowest_variant: slowest.map(|(name, p)| format!("{name}: sweep {:.1} s", p.sweep_s)).unwrap_or_default(),
+            slowest_pose: slowest.map(|(name, p)| format!("{name}: {} in {:.2} s", p.slowest_pose, p.max_pose_s)).unwrap_or_default(),
         }
-        s
     }
 
     /// A one-line summary (study report).
