@@ -59,6 +59,11 @@ const NO_CONTACT: RGBColor = RGBColor(215, 215, 215);
 const HEADER_PX: u32 = 96;
 /// Height of each further row of a wrapped legend, px.
 const LEGEND_ROW_PX: u32 = 30;
+/// Height of each further line of a wrapped note, px at text scale 1.
+const NOTE_LINE_PX: u32 = 22;
+/// Width of a character of the note (DejaVu Sans at 17 px averages about 7.3 px on these
+/// captions; 8 leaves room for wide letters), px at text scale 1.
+const NOTE_CHAR_PX: f64 = 8.0;
 
 /// A figure of the study: its file stem (`<stem>.svg`, `<stem>.png`), what it shows, and its
 /// SVG text (for inlining in the report).
@@ -564,10 +569,10 @@ impl LineFigure {
         self.grid.1 as u32 * self.panel_px.0
     }
 
-    /// The header's height: one more legend row for each wrap.
+    /// The header's height: one more legend row for each wrap, one more note line for each.
     fn header_px(&self) -> u32 {
         let rows = legend_layout(&self.legend, &self.legend_title, self.width(), self.text_scale).rows;
-        scaled(HEADER_PX + LEGEND_ROW_PX * rows.saturating_sub(1), self.text_scale)
+        scaled(HEADER_PX + LEGEND_ROW_PX * rows.saturating_sub(1), self.text_scale) + note_extra_px(&self.note, self.width(), self.text_scale)
     }
 }
 
@@ -575,7 +580,10 @@ impl Plot {
     fn size(&self) -> (u32, u32) {
         match self {
             Plot::Lines(f) => (f.width(), f.grid.0 as u32 * f.panel_px.1 + f.header_px()),
-            Plot::Pressure(f) => (f.cols as u32 * MAP_PX.0 + COLOUR_BAR_PX, f.rows as u32 * MAP_PX.1 + HEADER_PX),
+            Plot::Pressure(f) => {
+                let width = f.cols as u32 * MAP_PX.0 + COLOUR_BAR_PX;
+                (width, f.rows as u32 * MAP_PX.1 + HEADER_PX + note_extra_px(&f.note, width, 1.0))
+            }
         }
     }
 
@@ -596,12 +604,13 @@ impl Plot {
                 Ok(())
             }
             Plot::Pressure(f) => {
-                let (header, body) = root.split_vertically(HEADER_PX);
+                let dy = note_extra_px(&f.note, root.dim_in_pixel().0, 1.0) as i32;
+                let (header, body) = root.split_vertically(HEADER_PX as i32 + dy);
                 draw_header(&header, &f.title, &f.note, (&[], ""), 1.0)?;
-                header.draw(&PathElement::new(vec![(16, 80), (52, 80)], BLACK.stroke_width(2)))?;
-                header.draw(&Text::new("head-centre translation AP vs SI over the sweep (mm, true scale)".to_string(), (60, 70), text(17.0)))?;
-                header.draw(&Circle::new((620, 80), 5, RGBColor(220, 20, 30).filled()))?;
-                header.draw(&Text::new("the pose drawn".to_string(), (632, 70), text(17.0)))?;
+                header.draw(&PathElement::new(vec![(16, 80 + dy), (52, 80 + dy)], BLACK.stroke_width(2)))?;
+                header.draw(&Text::new("head-centre translation AP vs SI over the sweep (mm, true scale)".to_string(), (60, 70 + dy), text(17.0)))?;
+                header.draw(&Circle::new((620, 80 + dy), 5, RGBColor(220, 20, 30).filled()))?;
+                header.draw(&Text::new("the pose drawn".to_string(), (632, 70 + dy), text(17.0)))?;
                 draw_pressure(&body, f)
             }
         }
@@ -669,31 +678,59 @@ fn legend_layout(legend: &[(String, RGBColor)], title: &str, width: u32, scale: 
     LegendLayout { entries, title: (x + px(10), px(row * LEGEND_ROW_PX as i32)), rows: row as u32 + 1 }
 }
 
+/// The note broken at spaces into lines that fit `width` px (estimated, [`NOTE_CHAR_PX`] a
+/// character) with 16 px either side.
+fn note_lines(note: &str, width: u32, scale: f64) -> Vec<String> {
+    let max_chars = ((width as f64 - 32.0) / (NOTE_CHAR_PX * scale)).max(20.0) as usize;
+    let mut lines: Vec<String> = Vec::new();
+    for word in note.split_whitespace() {
+        match lines.last_mut() {
+            Some(line) if line.chars().count() + 1 + word.chars().count() <= max_chars => {
+                line.push(' ');
+                line.push_str(word);
+            }
+            _ => lines.push(word.to_string()),
+        }
+    }
+    lines
+}
+
+/// What the note's lines after the first add to the header's height, px.
+fn note_extra_px(note: &str, width: u32, scale: f64) -> u32 {
+    scaled(NOTE_LINE_PX * (note_lines(note, width, scale).len().max(1) as u32 - 1), scale)
+}
+
 /// `v` px times a text scale, rounded.
 fn scaled(v: u32, scale: f64) -> u32 {
     (v as f64 * scale).round() as u32
 }
 
-/// Title, one line of note, and the legend (a short line of each colour, then the legend's
-/// title: what the entries are), wrapped into rows within the header's width.
+/// Title, the note (wrapped into lines) and the legend (a short line of each colour, then the
+/// legend's title: what the entries are), wrapped into rows within the header's width.
 fn draw_header<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, note: &str, legend: (&[(String, RGBColor)], &str), scale: f64) -> Drawn
 where
     DB::ErrorType: 'static,
 {
     let px = |v: i32| scaled(v as u32, scale) as i32;
     area.draw(&Text::new(title.to_string(), (16, px(10)), text(26.0 * scale)))?;
-    area.draw(&Text::new(note.to_string(), (16, px(44)), text(17.0 * scale).color(&RGBColor(70, 70, 70))))?;
+    let width = area.dim_in_pixel().0;
+    for (i, line) in note_lines(note, width, scale).into_iter().enumerate() {
+        area.draw(&Text::new(line, (16, px(44 + NOTE_LINE_PX as i32 * i as i32)), text(17.0 * scale).color(&RGBColor(70, 70, 70))))?;
+    }
     let (entries, legend_title) = legend;
     if entries.is_empty() {
         return Ok(());
     }
-    let layout = legend_layout(entries, legend_title, area.dim_in_pixel().0, scale);
+    let note_dy = note_extra_px(note, width, scale) as i32;
+    let layout = legend_layout(entries, legend_title, width, scale);
     for ((name, colour), &(x, dy)) in entries.iter().zip(&layout.entries) {
+        let dy = dy + note_dy;
         area.draw(&PathElement::new(vec![(x, px(80) + dy), (x + px(36), px(80) + dy)], colour.stroke_width(3)))?;
         area.draw(&Circle::new((x + px(18), px(80) + dy), 4, colour.filled()))?;
         area.draw(&Text::new(name.clone(), (x + px(44), px(70) + dy), text(19.0 * scale)))?;
     }
     let (x, dy) = layout.title;
+    let dy = dy + note_dy;
     area.draw(&Text::new(legend_title.to_string(), (x, px(70) + dy), text(17.0 * scale).color(&RGBColor(90, 90, 90))))?;
     Ok(())
 }
@@ -1054,6 +1091,17 @@ mod tests {
     use super::test_data::*;
     use super::*;
 
+    #[test]
+    fn a_long_note_wraps_into_lines_within_the_figure_width() {
+        let note = "All 151 poses of every method converged. Hollow markers: poses held by the stability limit (joint force on the limit), where the translation is set by the constraint, not predicted: stress 84 of 151.";
+        let lines = note_lines(note, 1000, 1.0);
+        assert!(lines.len() > 1, "{lines:?}");
+        // each line within the width at the estimated character width, 16 px margins
+        assert!(lines.iter().all(|l| l.chars().count() as f64 * NOTE_CHAR_PX <= 1000.0 - 32.0), "{lines:?}");
+        assert_eq!(lines.join(" "), note);
+        assert_eq!(note_extra_px(note, 1000, 1.0), NOTE_LINE_PX * (lines.len() as u32 - 1));
+        assert_eq!(note_extra_px("short", 1000, 1.0), 0);
+    }
     #[test]
     fn poses_held_by_a_stability_limit_are_marked_and_named() {
         let (_, surface) = mesh_and_surface();
