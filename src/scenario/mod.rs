@@ -4,9 +4,11 @@
 //! Every numeric key carries its unit in its name (mm, N, MPa, degrees). Unknown keys are
 //! errors. Every default lives in one `Default` impl per table below; where the domain type a
 //! table becomes has a `Default` of its own (`CapGeometry`, `MeshControls`, `NewtonSettings`,
-//! `ContactSettings`, `SharingSettings`, `EmgSettings`, `ForceLength`), the table takes its
-//! values from it, so what an empty table means is what the code does without one. `glenosim
-//! check` prints the fully resolved scenario. An empty file (whitespace and comments only) is
+//! `ContactSettings`, `ForceLength`), the table takes its values from it, so what an empty table
+//! means is what the code does without one. The force sharing's defaults are the default study's
+//! (`scenarios/tsa_abduction.toml`): they live here ([`SharingSpec::default`], [`EmgSpec::default`],
+//! [`DEFAULT_EMG_MIN_ACTIVATION_BY_UNIT`], the bundled EMG table [`BUNDLED_EMG_CSV`]) and nowhere
+//! else; `sharing` has no defaults of its own. `glenosim check` prints the fully resolved scenario. An empty file (whitespace and comments only) is
 //! an error, not the default study. Relative paths inside a scenario (`implant.mesh`) are resolved
 //! against the directory of the scenario file.
 
@@ -19,6 +21,7 @@ pub use crate::sharing::settings::{EmgOutsideRange, SharingMethod};
 use crate::contact::ContactSettings;
 use crate::mesh::generator::{CapGeometry, MeshControls};
 use crate::sharing::settings::{EmgSettings, SharingSettings};
+use crate::scenario::muscles::resolve_muscle_units;
 use crate::solve::NewtonSettings;
 use crate::sharing::{ImplantRim, QpAlgorithm, StabilityLimit, UntrackedTreatment};
 
@@ -155,15 +158,15 @@ pub struct HeadLoad {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SharingSpec {
-    /// Default ["stress"]; "emg" needs `[sharing.emg]`.
+    /// Default ["stress", "emg"] (the EMG method with `[sharing.emg]`, by default the bundled table).
     pub methods: Vec<SharingMethod>,
     /// "null-space" (default: the weighted pseudo-inverse, then a QP in the null space of the
     /// moment arms, the EPFL method) or "direct" (one QP in the forces); both give the same forces.
     pub algorithm: QpAlgorithm,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub emg: Option<EmgSpec>,
+    pub emg: EmgSpec,
     /// Glenohumeral stability, every method: what, besides the muscles, keeps the head on the glenoid.
-    /// Default `{ kind = "none" }`: the muscles alone.
+    /// Default `{ kind = "implant", margin_deg = 5.0 }`: the implant's rim, 5° inside
+    /// ([`DEFAULT_IMPLANT_MARGIN_DEG`]).
     pub stability: StabilitySpec,
     /// Model parameter (a co-contraction assumption, not data): minimum activation of every unit, in
     /// [0, 1), for every method: stress fᵢ ≥ a_min f_max,i (f_max,i from force–length at the pose), EMG
@@ -178,15 +181,22 @@ pub struct SharingSpec {
     pub stability_cone_deg: Option<toml::Value>,
 }
 
-/// An empty `[sharing]` means `sharing::settings::SharingSettings::default()`: taken from there.
+/// Margin of the default stability limit inside the implant's rim, degrees. Measured on the default
+/// study (`scenarios/tsa_abduction.toml`, where the reasoning is written out): with margin 0 the
+/// stress method did not finish a 10° sweep in 8 minutes, with 5° it converged at 16 of 16 poses; a
+/// force at the rim angle itself needs a contact patch centred on the rim (its half-angle is about 8°
+/// at 500 N, Hertz).
+pub const DEFAULT_IMPLANT_MARGIN_DEG: f64 = 5.0;
+
+/// An empty `[sharing]` (or none) means the default study's sharing: both methods, the implant's
+/// limit 5° inside the rim, and `[sharing.emg]` as [`EmgSpec::default`].
 impl Default for SharingSpec {
     fn default() -> Self {
-        let d = SharingSettings::default();
         Self {
-            methods: d.methods,
-            algorithm: d.algorithm,
-            emg: None,
-            stability: StabilitySpec::None,
+            methods: vec![SharingMethod::Stress, SharingMethod::Emg],
+            algorithm: QpAlgorithm::NullSpace,
+            emg: EmgSpec::default(),
+            stability: StabilitySpec::Implant { margin_deg: DEFAULT_IMPLANT_MARGIN_DEG },
             min_activation: 0.0,
             min_activation_by_unit: BTreeMap::new(),
             stability_cone_deg: None,
@@ -197,13 +207,14 @@ impl Default for SharingSpec {
 impl SharingSpec {
     /// The domain settings of the study's sharing; `rim` is the implant's, for the `implant` kind.
     pub fn settings(&self, rim: ImplantRim) -> SharingSettings {
-        let emg = self.emg.as_ref().map_or_else(EmgSettings::default, |e| EmgSettings {
+        let e = &self.emg;
+        let emg = EmgSettings {
             untracked: match e.untracked {
                 UntrackedMuscles::Stress => UntrackedTreatment::StressCriterion { reference_stress_mpa: e.reference_stress_mpa },
                 UntrackedMuscles::Excluded => UntrackedTreatment::Excluded,
             },
             outside_range: e.outside_range,
-        });
+        };
         let stability = match self.stability {
             StabilitySpec::None => StabilityLimit::None,
             StabilitySpec::Cone { half_angle_deg } => StabilityLimit::Cone { half_angle_deg },
@@ -254,51 +265,131 @@ pub enum UntrackedMuscles {
     Excluded,
 }
 
+/// The EMG table compiled into glenosim, the default `[sharing.emg] file`: deltoid and
+/// infraspinatus of one subject (Seth et al. 2019, CC BY 4.0; sources and caveats in the file).
+pub const BUNDLED_EMG_CSV: &str = include_str!("../../data/emg_abduction_deltoid_infraspinatus_seth2019.csv");
+/// Its name, as `file = "bundled: <name>"` writes it (the file of the same name in `data/`).
+pub const BUNDLED_EMG_NAME: &str = "emg_abduction_deltoid_infraspinatus_seth2019.csv";
+
+/// Model parameter, not data: the default `[sharing.emg.min_activation_by_unit]`, the co-contraction
+/// of the cuff units without EMG (at least 20 % of capacity) that the EMG method assumes. Measured in
+/// the default study (thoracoscapular set): with it the EMG method converges at all 151 poses with
+/// the implant limit active at none; without it the stress-shared cuff stays nearly idle and the
+/// joint force leaves the rim. It names units of the default set (`[muscles] set = "tsm"`): an entry
+/// naming a unit the study does not have (another set, a removed unit) is left out silently.
+pub const DEFAULT_EMG_MIN_ACTIVATION_BY_UNIT: [(&str, f64); 6] = [
+    ("supraspinatus_anterior", 0.2),
+    ("supraspinatus_posterior", 0.2),
+    ("teres_minor", 0.2),
+    ("subscapularis_superior", 0.2),
+    ("subscapularis_middle", 0.2),
+    ("subscapularis_inferior", 0.2),
+];
+
+/// `[sharing.emg] file`: a CSV file (relative to the scenario file) or the table compiled into
+/// glenosim, written `"bundled: <name>"`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EmgFile {
+    /// [`BUNDLED_EMG_CSV`].
+    Bundled,
+    Path(PathBuf),
+}
+
+const BUNDLED_PREFIX: &str = "bundled:";
+
+impl std::fmt::Display for EmgFile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EmgFile::Bundled => write!(f, "{BUNDLED_PREFIX} {BUNDLED_EMG_NAME}"),
+            EmgFile::Path(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
+impl Serialize for EmgFile {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(&self.to_string())
+    }
+}
+
+impl<'de> Deserialize<'de> for EmgFile {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        match text.strip_prefix(BUNDLED_PREFIX).map(str::trim) {
+            Some(BUNDLED_EMG_NAME) => Ok(EmgFile::Bundled),
+            Some(other) => Err(serde::de::Error::custom(format!(
+                "no bundled EMG table is called \"{other}\" (bundled: {BUNDLED_EMG_NAME}); give a file path or \"{BUNDLED_PREFIX} {BUNDLED_EMG_NAME}\""
+            ))),
+            None => Ok(EmgFile::Path(text.into())),
+        }
+    }
+}
+
 /// `[sharing.emg]`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct EmgSpec {
     /// CSV: column `elevation_deg`, then one column per muscle unit, MVC-normalised activations
-    /// in [0, 1]. Relative to the scenario file.
-    pub file: PathBuf,
+    /// in [0, 1]. Relative to the scenario file. Default: the bundled table ([`BUNDLED_EMG_NAME`];
+    /// a column of a unit the study does not have is left out).
+    pub file: EmgFile,
     /// Default "stress".
-    #[serde(default = "default_untracked")]
     pub untracked: UntrackedMuscles,
     /// σ_ref of the stress treatment of untracked units, MPa. Default 0.33 (the EPFL model's
     /// specific tension, `reference/pcsa_fmax_summary.csv`).
-    #[serde(default = "default_reference_stress_mpa")]
     pub reference_stress_mpa: f64,
-    /// Default "error".
-    #[serde(default = "default_emg_outside_range")]
+    /// Default "hold" (the bundled table starts at 10.6°, the default sweep at 0°).
     pub outside_range: EmgOutsideRange,
     /// Model parameter: EMG as bounds, [λ_l, λ_u] with 0 ≤ λ_l ≤ λ_u: every tracked unit keeps
     /// λ_l ā ≤ a ≤ λ_u ā (within [0, 1]) around its measured activation ā. Default: none (0 ≤ a ≤ 1).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub bounds_factor: Option<[f64; 2]>,
     /// Model parameter: minimum activation by unit name for the EMG method only (the larger of this
     /// and `[sharing] min_activation…` applies): the cuff co-contraction an EMG-based method assumes
-    /// where no EMG is measured. Default: none.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub min_activation_by_unit: BTreeMap<String, f64>,
+    /// where no EMG is measured. Not written: [`DEFAULT_EMG_MIN_ACTIVATION_BY_UNIT`], the entries for
+    /// units of the study (filled in when the scenario is read, [`Scenario::fill_unit_defaults`]);
+    /// written (an empty table for none): exactly what is written, every name a unit of the study.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_activation_by_unit: Option<BTreeMap<String, f64>>,
 }
 
-// The `[sharing.emg]` defaults are those of `sharing::settings::EmgSettings::default()`.
-fn default_untracked() -> UntrackedMuscles {
-    match EmgSettings::default().untracked {
-        UntrackedTreatment::StressCriterion { .. } => UntrackedMuscles::Stress,
-        UntrackedTreatment::Excluded => UntrackedMuscles::Excluded,
+impl Default for EmgSpec {
+    fn default() -> Self {
+        Self {
+            file: EmgFile::Bundled,
+            untracked: UntrackedMuscles::Stress,
+            reference_stress_mpa: crate::sharing::DEFAULT_REFERENCE_STRESS_MPA,
+            outside_range: EmgOutsideRange::Hold,
+            bounds_factor: None,
+            min_activation_by_unit: None,
+        }
     }
 }
 
-fn default_reference_stress_mpa() -> f64 {
-    match UntrackedTreatment::default() {
-        UntrackedTreatment::StressCriterion { reference_stress_mpa } => reference_stress_mpa,
-        UntrackedTreatment::Excluded => crate::sharing::DEFAULT_REFERENCE_STRESS_MPA,
+impl EmgSpec {
+    /// The EMG method's minimum activations by unit: what the scenario wrote, or the default entries
+    /// that name one of `unit_names`.
+    pub fn min_activation_by_unit<S: AsRef<str>>(&self, unit_names: &[S]) -> BTreeMap<String, f64> {
+        self.min_activation_by_unit.clone().unwrap_or_else(|| {
+            DEFAULT_EMG_MIN_ACTIVATION_BY_UNIT
+                .iter()
+                .filter(|(name, _)| unit_names.iter().any(|u| u.as_ref() == *name))
+                .map(|&(name, a)| (name.to_string(), a))
+                .collect()
+        })
     }
 }
 
-fn default_emg_outside_range() -> EmgOutsideRange {
-    EmgOutsideRange::default()
+impl Scenario {
+    /// Writes out the defaults that depend on the study's muscle units (the EMG method's default
+    /// minimum activations), so that the resolved scenario shows them. Left as they are when the
+    /// units cannot be built: the study's setup then reports why.
+    pub fn fill_unit_defaults(&mut self) {
+        if let Ok(units) = resolve_muscle_units(&self.muscles, &self.muscle) {
+            let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
+            self.sharing.emg.min_activation_by_unit = Some(self.sharing.emg.min_activation_by_unit(&names));
+        }
+    }
 }
 
 /// Newton–Raphson and contact controls.
@@ -418,8 +509,9 @@ impl LoadedScenario {
     /// relative paths.
     /// Text with nothing but whitespace and comments is refused (`ScenarioError::Empty`).
     pub fn from_str(text: &str, path: &Path) -> Result<Self, ScenarioError> {
-        let scenario: Scenario =
+        let mut scenario: Scenario =
             toml::from_str(text).map_err(|e| ScenarioError::Parse { file: path.into(), message: e.to_string() })?;
+        scenario.fill_unit_defaults();
         let raw: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError::Parse { file: path.into(), message: e.to_string() })?;
         if raw.is_empty() {
             return Err(ScenarioError::Empty { file: path.into() });
@@ -581,26 +673,21 @@ impl LoadedScenario {
         for (name, &a) in &s.sharing.min_activation_by_unit {
             unit_range(&format!("sharing.min_activation_by_unit.{name}"), a)?;
         }
-        for (name, &a) in s.sharing.emg.iter().flat_map(|e| &e.min_activation_by_unit) {
+        for (name, &a) in s.sharing.emg.min_activation_by_unit.iter().flatten() {
             unit_range(&format!("sharing.emg.min_activation_by_unit.{name}"), a)?;
         }
         if s.sharing.methods.contains(&SharingMethod::Emg) {
-            match &s.sharing.emg {
-                None => return Err(self.invalid("sharing.emg", "method \"emg\" needs a [sharing.emg] table with `file`")),
-                Some(emg) => {
-                    let path = self.resolve(&emg.file);
-                    if !path.is_file() {
-                        return Err(self.invalid("sharing.emg.file", format!("EMG file {} does not exist", path.display())));
-                    }
-                    positive("sharing.emg.reference_stress_mpa", emg.reference_stress_mpa)?;
-                    if let Some([lo, hi]) = emg.bounds_factor {
-                        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
-                            return Err(self.invalid(
-                                "sharing.emg.bounds_factor",
-                                format!("must be [λ_l, λ_u] with 0 ≤ λ_l ≤ λ_u, got [{lo}, {hi}]"),
-                            ));
-                        }
-                    }
+            let emg = &s.sharing.emg;
+            if let EmgFile::Path(file) = &emg.file {
+                let path = self.resolve(file);
+                if !path.is_file() {
+                    return Err(self.invalid("sharing.emg.file", format!("EMG file {} does not exist", path.display())));
+                }
+            }
+            positive("sharing.emg.reference_stress_mpa", emg.reference_stress_mpa)?;
+            if let Some([lo, hi]) = emg.bounds_factor {
+                if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+                    return Err(self.invalid("sharing.emg.bounds_factor", format!("must be [λ_l, λ_u] with 0 ≤ λ_l ≤ λ_u, got [{lo}, {hi}]")));
                 }
             }
         }
@@ -640,13 +727,16 @@ impl LoadedScenario {
         for (name, a) in &sh.min_activation_by_unit {
             out += &format!("#   sharing.min_activation_by_unit.{name} = {a} (co-contraction assumption)\n");
         }
-        for (name, a) in sh.emg.iter().flat_map(|e| &e.min_activation_by_unit) {
+        for (name, a) in sh.emg.min_activation_by_unit.iter().flatten() {
             out += &format!("#   sharing.emg.min_activation_by_unit.{name} = {a} (co-contraction assumption, EMG method)\n");
         }
-        match sh.emg.as_ref().and_then(|e| e.bounds_factor) {
+        match sh.emg.bounds_factor {
             Some([lo, hi]) => out += &format!("#   sharing.emg.bounds_factor = [{lo}, {hi}] (EMG as bounds: {lo}·ā ≤ a ≤ {hi}·ā)\n"),
             None if sh.methods.contains(&SharingMethod::Emg) => out += "#   sharing.emg.bounds_factor: none (EMG tracked in the cost, 0 ≤ a ≤ 1)\n",
             None => {}
+        }
+        if sh.methods.contains(&SharingMethod::Emg) {
+            out += &format!("#   sharing.emg.file = {} (measured activations the EMG method tracks)\n", sh.emg.file);
         }
         out
     }
@@ -677,8 +767,6 @@ mod tests {
     #[test]
     fn empty_tables_mean_the_domain_defaults() {
         let s = parse("[implant]\n[mesh]\n[solver]\n[sharing]\n[kinematics]\n").unwrap().scenario;
-        let rim = ImplantRim { glenoid_radius_mm: 30.0, rim_si_mm: 30.0, rim_ap_mm: 30.0 };
-        assert_eq!(s.sharing.settings(rim), SharingSettings::default());
         let newton = NewtonSettings::default();
         assert_eq!(
             (s.solver.max_iterations, s.solver.force_tolerance, s.solver.increment_tolerance_mm, s.solver.candidate_margin_mm),
@@ -687,8 +775,38 @@ mod tests {
         let c = MeshControls::default();
         assert_eq!((s.mesh.contact_size_mm, s.mesh.fine_radius_mm, s.mesh.growth, s.mesh.max_size_mm), (c.contact_size_mm, c.fine_radius_mm, c.growth, c.max_size_mm));
         assert_eq!(s.implant.glenoid_radius_mm, CapGeometry::default().glenoid_radius_mm);
-        let emg = parse("[sharing]\nmethods = [\"stress\"]\n[sharing.emg]\nfile = \"x.csv\"\n").unwrap().scenario.sharing.settings(rim).emg;
-        assert_eq!(emg, EmgSettings::default());
+    }
+
+    #[test]
+    fn an_empty_sharing_table_is_the_default_study_s_sharing() {
+        let s = parse("[sharing]\n").unwrap().scenario.sharing;
+        assert_eq!(s.methods, [SharingMethod::Stress, SharingMethod::Emg]);
+        assert_eq!(s.stability, StabilitySpec::Implant { margin_deg: DEFAULT_IMPLANT_MARGIN_DEG });
+        assert_eq!((s.emg.file.clone(), s.emg.outside_range, s.emg.untracked), (EmgFile::Bundled, EmgOutsideRange::Hold, UntrackedMuscles::Stress));
+        let defaults: BTreeMap<String, f64> = DEFAULT_EMG_MIN_ACTIVATION_BY_UNIT.iter().map(|&(n, a)| (n.to_string(), a)).collect();
+        assert_eq!(s.emg.min_activation_by_unit, Some(defaults));
+        // a key left out of a written [sharing.emg] takes the same default; an empty table is none
+        let written = parse("[sharing]\nmethods = [\"stress\"]\n[sharing.emg]\nfile = \"x.csv\"\n").unwrap().scenario.sharing.emg;
+        assert_eq!((written.outside_range, written.min_activation_by_unit.map(|m| m.len())), (EmgOutsideRange::Hold, Some(6)));
+        let none = parse("[sharing.emg]\nmin_activation_by_unit = {}\n").unwrap().scenario.sharing.emg;
+        assert_eq!(none.min_activation_by_unit, Some(BTreeMap::new()));
+    }
+
+    #[test]
+    fn default_co_contraction_keeps_only_the_study_s_units_and_the_bundled_table_is_named() {
+        // the MoBL-ARMS set has no supraspinatus_anterior/_posterior nor teres_minor
+        let s = parse("[muscles]\nset = \"mobl_arms\"\n").unwrap();
+        let by_unit = s.scenario.sharing.emg.min_activation_by_unit.clone().unwrap();
+        assert_eq!(by_unit.keys().collect::<Vec<_>>(), ["subscapularis_inferior", "subscapularis_middle", "subscapularis_superior"]);
+        let removed = parse("[muscles]\nremove = [\"teres_minor\"]\n").unwrap().scenario.sharing.emg.min_activation_by_unit.unwrap();
+        assert!(removed.len() == 5 && !removed.contains_key("teres_minor"), "{removed:?}");
+        let text = s.resolved_toml();
+        assert!(text.contains(&format!("file = \"bundled: {BUNDLED_EMG_NAME}\"")), "{text}");
+        assert!(s.model_parameters_note().contains(&format!("sharing.emg.file = bundled: {BUNDLED_EMG_NAME}")));
+        let again = parse(&text).unwrap().scenario.sharing.emg;
+        assert_eq!((again.file, again.min_activation_by_unit), (EmgFile::Bundled, Some(by_unit)));
+        let e = parse("[sharing.emg]\nfile = \"bundled: other.csv\"\n").unwrap_err().to_string();
+        assert!(e.contains("other.csv") && e.contains(BUNDLED_EMG_NAME), "{e}");
     }
 
     #[test]
@@ -733,7 +851,7 @@ mod tests {
     #[test]
     fn stability_kinds_parse_and_bad_values_name_their_key() {
         for (text, want) in [
-            ("[sharing]\n", StabilitySpec::None),
+            ("[sharing]\n", StabilitySpec::Implant { margin_deg: DEFAULT_IMPLANT_MARGIN_DEG }),
             ("[sharing]\nstability = { kind = \"none\" }\n", StabilitySpec::None),
             ("[sharing]\nstability = { kind = \"implant\" }\n", StabilitySpec::Implant { margin_deg: 0.0 }),
             ("[sharing]\nstability = { kind = \"implant\", margin_deg = 2.0 }\n", StabilitySpec::Implant { margin_deg: 2.0 }),
@@ -763,7 +881,7 @@ mod tests {
         let note = s.model_parameters_note();
         assert!(note.contains("Model parameters") && note.contains("sharing.min_activation = 0.02"), "{note}");
         assert!(note.contains("sharing.min_activation_by_unit.supraspinatus = 0.1 (co-contraction assumption)"), "{note}");
-        assert!(note.contains("sharing.stability = none"), "{note}");
+        assert!(note.contains("sharing.stability = implant: the joint force within the implant's rim (margin 5°)"), "{note}");
     }
 
     #[test]

@@ -162,7 +162,8 @@ pub fn plan(loaded: &LoadedScenario) -> Result<Vec<Variant>, ScenarioError> {
         for (k, v) in &values {
             set_dotted(&mut tree, k, v.clone()).map_err(|m| invalid(format!("study.vary.\"{k}\""), m))?;
         }
-        let scenario = scenario_of(&tree).map_err(|m| invalid("study.vary".into(), m))?;
+        let mut scenario = scenario_of(&tree).map_err(|m| invalid("study.vary".into(), m))?;
+        scenario.fill_unit_defaults();
         let variant_loaded = LoadedScenario { path: loaded.path.clone(), scenario, raw: tree };
         let variant = Variant { index, values, loaded: variant_loaded };
         variant.loaded.validate().map_err(|e| {

@@ -23,7 +23,7 @@ use crate::geometry::{ArmPose, GlenoidFrame, Kinematics, GRAVITY_M_PER_S2};
 use crate::input::emg_table::EmgTable;
 use crate::muscle::MuscleUnit;
 use crate::scenario::muscles::muscle_units;
-use crate::scenario::LoadedScenario;
+use crate::scenario::{EmgFile, LoadedScenario, BUNDLED_EMG_CSV};
 use crate::sharing::settings::{EmgOutsideRange, SharingMethod, SharingSettings};
 use crate::sharing::{ImplantRim, SharingError, StabilityLimit};
 use crate::solve::newton::Retry;
@@ -198,14 +198,21 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
         .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let rim = ImplantRim { glenoid_radius_mm: s.implant.glenoid_radius_mm, rim_si_mm: s.implant.rim_si_mm, rim_ap_mm: s.implant.rim_ap_mm };
     let sharing = s.sharing.settings(rim);
-    let emg = match (&s.sharing.emg, sharing.methods.contains(&SharingMethod::Emg)) {
-        (Some(spec), true) => {
+    let emg = match sharing.methods.contains(&SharingMethod::Emg) {
+        true => {
             // A column of a unit the scenario removes (`[muscles] remove`, a cuff tear) is read and
-            // left unused, so one EMG file serves the intact shoulder and its tears.
-            let names: Vec<&str> =
+            // left unused, so one EMG file serves the intact shoulder and its tears; so is every
+            // column of the bundled table that names no unit of the study (it is a default).
+            let mut names: Vec<&str> =
                 units.iter().map(|u| u.name.as_str()).chain(s.muscles.remove.iter().map(String::as_str)).collect();
-            let table = EmgTable::read_path(loaded.resolve(&spec.file), &names)
-                .map_err(|e| StudyError::Input { file: file.clone(), message: format!("sharing.emg.file: {e}") })?;
+            let table = match &s.sharing.emg.file {
+                EmgFile::Path(path) => EmgTable::read_path(loaded.resolve(path), &names),
+                EmgFile::Bundled => {
+                    names.extend(BUNDLED_EMG_CSV.lines().find(|l| !l.starts_with('#')).into_iter().flat_map(|h| h.split(',').skip(1)));
+                    EmgTable::from_reader(BUNDLED_EMG_CSV.as_bytes(), &s.sharing.emg.file.to_string(), &names)
+                }
+            }
+            .map_err(|e| StudyError::Input { file: file.clone(), message: format!("sharing.emg.file: {e}") })?;
             if sharing.emg.outside_range == EmgOutsideRange::Error {
                 let (from, to) = (kinematics.elevations_deg[0], *kinematics.elevations_deg.last().unwrap_or(&0.0));
                 table.check_covers(from, to).map_err(|e| StudyError::Input {
@@ -215,12 +222,12 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
             }
             Some(table)
         }
-        _ => None,
+        false => None,
     };
     let sh = &s.sharing;
-    let empty = std::collections::BTreeMap::new();
-    let emg_by_unit = sh.emg.as_ref().map_or(&empty, |e| &e.min_activation_by_unit);
-    for (key, table) in [("sharing.min_activation_by_unit", &sh.min_activation_by_unit), ("sharing.emg.min_activation_by_unit", emg_by_unit)] {
+    // written entries are checked below; defaults name only units of the study
+    let emg_by_unit = sh.emg.min_activation_by_unit(&units.iter().map(|u| u.name.as_str()).collect::<Vec<_>>());
+    for (key, table) in [("sharing.min_activation_by_unit", &sh.min_activation_by_unit), ("sharing.emg.min_activation_by_unit", &emg_by_unit)] {
         // A unit the scenario itself removes (`[muscles] remove`, a cuff tear) may keep its entry:
         // the default scenario's co-contraction table then serves its tear variants unchanged.
         let removed = |n: &String| s.muscles.remove.iter().any(|r| r == n);
@@ -242,7 +249,7 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     let co_contraction = CoContraction { min_activation: none_if_zero(general), emg_bounds_factor: None };
     let co_contraction_emg = CoContraction {
         min_activation: none_if_zero(emg_only),
-        emg_bounds_factor: sh.emg.as_ref().and_then(|e| e.bounds_factor),
+        emg_bounds_factor: sh.emg.bounds_factor,
     };
     let stability = sharing.stability;
     Ok(AbductionSetup { units, sharing, poses, frame, kinematics, emg, co_contraction, co_contraction_emg, stability, rim })
