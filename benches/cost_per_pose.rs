@@ -29,11 +29,11 @@ const STUDY_24: &str = r#"
 elevation_deg = { from = 0.0, to = 150.0, step = 10.0 }
 [sharing]
 methods = ["stress"]
-stability_cone_deg = 25.0
+stability = { kind = "cone", half_angle_deg = 25.0 }
 [study]
 vary."implant.glenoid_radius_mm" = [27.0, 29.0, 31.0, 33.0]
 vary."implant.version_deg" = [-10.0, 0.0, 10.0]
-vary."muscles.remove" = [[], ["supraspinatus"]]
+vary."muscles.remove" = [[], ["supraspinatus_anterior", "supraspinatus_posterior"]]
 "#;
 
 /// The default scenario's text with `edit` applied to its lines and the data path made absolute.

@@ -18,6 +18,7 @@ contact_size_mm = 0.8
 [kinematics]
 elevation_deg = { from = 20.0, to = 110.0, step = 30.0 }
 [sharing]
+methods = ["stress"]
 stability = { kind = "cone", half_angle_deg = 25.0 }
 [output]
 figures = false
@@ -25,7 +26,7 @@ report = false
 [study]
 vary."implant.glenoid_radius_mm" = [27.0, 28.0, 29.0, 30.0]
 vary."implant.version_deg" = [-5.0, 0.0, 5.0]
-vary."muscles.remove" = [[], ["supraspinatus"]]
+vary."muscles.remove" = [[], ["supraspinatus_anterior", "supraspinatus_posterior"]]
 "#;
 
 fn benches(c: &mut Criterion) {

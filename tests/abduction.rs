@@ -20,9 +20,12 @@ use nalgebra::Vector3;
 
 
 const COARSE: &str = "[mesh]\ncontact_size_mm = 0.6\n";
-/// The default scenario's glenohumeral stability constraint (without it the default muscle
-/// set dislocates the head at most angles: see README, "The abduction study").
-const CONE: &str = "[sharing]\nstability = { kind = \"cone\", half_angle_deg = 25.0 }\n";
+/// The stress method alone within a 25° stability cone (the default study's constraint before
+/// the implant's own limit; without one the default muscle set dislocates the head at most
+/// angles: see README, "The abduction study").
+const CONE: &str = "[sharing]\nmethods = [\"stress\"]\nstability = { kind = \"cone\", half_angle_deg = 25.0 }\n";
+/// The stress method alone, no stability limit (the muscles alone hold the head).
+const STRESS_ALONE: &str = "[sharing]\nmethods = [\"stress\"]\nstability = { kind = \"none\" }\n";
 
 /// What a tangent check found: poses with active stability facets, and with units at a positive lower
 /// bound (a minimum activation or an EMG bound).
@@ -108,7 +111,7 @@ fn check_pose_tangent(text: &str, emg: bool) -> TangentCheck {
 
 #[test]
 fn pose_tangent_matches_finite_differences() {
-    check_pose_tangent(COARSE, false);
+    check_pose_tangent(&format!("{COARSE}{STRESS_ALONE}"), false);
 }
 
 #[test]
@@ -120,7 +123,7 @@ fn pose_tangent_matches_finite_differences_with_the_stability_cone() {
 #[test]
 fn pose_tangent_matches_finite_differences_with_the_implant_rim_limit() {
     // a 4° margin inside the 30° rim: the default muscles' joint force lies beyond 26° at these poses
-    let found = check_pose_tangent(&format!("{COARSE}[sharing]\nstability = {{ kind = \"implant\", margin_deg = 4.0 }}\n"), false);
+    let found = check_pose_tangent(&format!("{COARSE}[sharing]\nmethods = [\"stress\"]\nstability = {{ kind = \"implant\", margin_deg = 4.0 }}\n"), false);
     assert!(found.with_facets > 0, "the rim limit should bind at 30° or 90°: {found:?}");
 }
 
@@ -128,8 +131,9 @@ fn pose_tangent_matches_finite_differences_with_the_implant_rim_limit() {
 fn pose_tangent_matches_finite_differences_with_the_soft_criterion() {
     // The penalty on the shear is in the QP's Hessian; its rows move with the lines of action. Both methods.
     let soft = "[sharing]\nalgorithm = \"direct\"\nstability = { kind = \"soft\", shear_area_mm2 = 300.0 }\n";
-    let stress = check_pose_tangent(&format!("{COARSE}{soft}"), false);
-    let emg = "[sharing.emg]\nfile = \"../data/emg_abduction_deltoid_infraspinatus_seth2019.csv\"\noutside_range = \"hold\"\n";
+    let stress = check_pose_tangent(&format!("{COARSE}{soft}methods = [\"stress\"]\n"), false);
+    // no co-contraction of the untracked units (the default's 0.2 is left out)
+    let emg = "[sharing.emg]\nfile = \"../data/emg_abduction_deltoid_infraspinatus_seth2019.csv\"\noutside_range = \"hold\"\nmin_activation_by_unit = {}\n";
     let emg = check_pose_tangent(&format!("{COARSE}{soft}methods = [\"emg\"]\n{emg}"), true);
     // A_s = 300 mm² prices shear steeply: the penalty moves the forces by more than 1 % at these poses
     assert!(stress.with_stability_active == 2 && emg.with_stability_active == 2, "{stress:?} {emg:?}");
@@ -233,7 +237,8 @@ fn emg_fed_the_stress_activations_returns_the_stress_solution() {
             hand_load_n: 0.0,
             sharing: &emg,
             stability: s.stability,
-            co_contraction: &s.co_contraction_emg,
+            // the stress method's co-contraction (none here), not the EMG method's default cuff minimum
+            co_contraction: &s.co_contraction,
             rim_check: None,
         };
         let (em, rec) = solve_pose(&input, &mut compliance, Vector3::from(st.head_centre_mm), &[], &settings, &newton, Default::default(), &mut PoseProfile::default()).unwrap();
@@ -249,7 +254,7 @@ fn emg_fed_the_stress_activations_returns_the_stress_solution() {
 
 #[test]
 fn too_heavy_a_hand_load_is_reported_infeasible_not_solved() {
-    let loaded = scenario(&format!("{COARSE}[kinematics]\nelevation_deg = {{ from = 90.0, to = 90.0, step = 1.0 }}\nhand_load_n = 5000.0\n"));
+    let loaded = scenario(&format!("{COARSE}{STRESS_ALONE}[kinematics]\nelevation_deg = {{ from = 90.0, to = 90.0, step = 1.0 }}\nhand_load_n = 5000.0\n"));
     let (r, _) = run_abduction_study(&loaded, Default::default()).unwrap();
     let p = &r.poses[0];
     assert_eq!(p.status, PoseStatus::Infeasible, "{:?}", p.message);
@@ -270,7 +275,7 @@ fn bad_study_input_is_an_error_before_solving() {
     std::fs::write(dir.join("rhythm.csv"), "humerothoracic_elevation_deg,internal_rotation_deg,upward_rotation_deg,posterior_tilt_deg\n20,35,20,3\n90,38,35,8\n").unwrap();
     let cases: [(&str, &[&str]); 4] = [
         ("[sharing]\nmethods = [\"emg\"]\n[sharing.emg]\nfile = \"emg_bad_column.csv\"\n", &["emg_bad_column.csv", "deltoid_centre"]),
-        ("[sharing]\nmethods = [\"emg\"]\n[sharing.emg]\nfile = \"emg_short.csv\"\n", &["emg_short.csv", "outside_range"]),
+        ("[sharing]\nmethods = [\"emg\"]\n[sharing.emg]\nfile = \"emg_short.csv\"\noutside_range = \"error\"\n", &["emg_short.csv", "outside_range"]),
         ("[muscles]\nremove = [\"supraspinatous\"]\n", &["supraspinatous", "supraspinatus"]),
         ("[kinematics.rhythm]\nkind = \"csv\"\npath = \"rhythm.csv\"\n", &["rhythm.csv"]),
     ];
@@ -332,7 +337,7 @@ fn without_a_stability_limit_every_pose_is_held_by_the_rim_or_reported_against_i
     // the cone of the normals of the touching surface, all inside the rim); a pose the muscles cannot
     // hold says how far its joint force lies from the normal against what the rim allows.
     let text = format!(
-        "{COARSE}[solver]\nmax_iterations = 10\n[kinematics]\nelevation_deg = {{ from = 30.0, to = 90.0, step = 30.0 }}\n[sharing]\nstability = {{ kind = \"none\" }}\n"
+        "{COARSE}[solver]\nmax_iterations = 10\n[kinematics]\nelevation_deg = {{ from = 30.0, to = 90.0, step = 30.0 }}\n{STRESS_ALONE}"
     );
     let (r, _) = run_abduction_study(&scenario(&text), Default::default()).unwrap();
     for p in &r.poses {
@@ -424,4 +429,50 @@ fn a_resultant_past_the_rim_is_rejected_at_the_seat_with_its_angles() {
     assert_eq!(p.status, PoseStatus::Converged, "{:?}", p.message);
     let check = p.rim_check.expect("the rim check ran");
     assert!((check.rim_deg - 30.0).abs() < 1e-9 && check.angle_deg < check.rim_deg, "{check:?}");
+}
+
+/// One source of defaults (issue 9 part 7): the default scenario writes its `[sharing]` out in full
+/// (it documents the keys); its `[implant]` and `[kinematics]` with an empty `[sharing]` are the same
+/// study. Compared: the sharing settings, co-contraction and EMG targets over the whole sweep, then the
+/// solved poses (every field but the profile's times) on a coarse mesh at four elevations (the whole
+/// sweep takes minutes; `default_study_converges_and_every_pose_balances` runs it). Exact equality:
+/// the two scenarios must mean the same inputs, so the same arithmetic.
+#[test]
+fn the_default_scenario_s_sharing_is_what_an_empty_sharing_table_means() {
+    let path = repo_path("scenarios/tsa_abduction.toml");
+    let written: toml::Table = std::fs::read_to_string(&path).unwrap().parse().unwrap();
+    assert_eq!(written.keys().collect::<Vec<_>>(), ["implant", "kinematics", "sharing"]);
+    let mut empty = written.clone();
+    empty.insert("sharing".into(), toml::Table::new().into());
+    let load = |t: &toml::Table| glenosim::scenario::LoadedScenario::from_str(&toml::to_string(t).unwrap(), &path).unwrap();
+    let (a, b) = (setup(&load(&written)).unwrap(), setup(&load(&empty)).unwrap());
+    assert_eq!(a.sharing, b.sharing);
+    assert_eq!((&a.co_contraction, &a.co_contraction_emg), (&b.co_contraction, &b.co_contraction_emg));
+    assert!(!a.co_contraction_emg.min_activation.is_empty(), "the default co-contraction applies");
+    let names: Vec<&str> = a.units.iter().map(|u| u.name.as_str()).collect();
+    let (ta, tb) = (a.emg.as_ref().unwrap(), b.emg.as_ref().unwrap());
+    assert!(ta.source().ends_with("emg_abduction_deltoid_infraspinatus_seth2019.csv"), "{}", ta.source());
+    assert_eq!(tb.source(), "bundled: emg_abduction_deltoid_infraspinatus_seth2019.csv");
+    for &elevation in &a.kinematics.elevations_deg {
+        assert_eq!(ta.targets(&names, elevation), tb.targets(&names, elevation), "{elevation}°");
+    }
+    let short = |t: &toml::Table| {
+        let mut t = t.clone();
+        let sweep: toml::Table = "elevation_deg = { from = 0.0, to = 120.0, step = 40.0 }".parse().unwrap();
+        t["kinematics"].as_table_mut().unwrap().extend(sweep);
+        t.insert("mesh".into(), "contact_size_mm = 0.6".parse::<toml::Table>().unwrap().into());
+        load(&t)
+    };
+    let (ra, _) = run_abduction_study(&short(&written), Default::default()).unwrap();
+    let (rb, _) = run_abduction_study(&short(&empty), Default::default()).unwrap();
+    assert_eq!(ra.methods, ["stress", "emg"]);
+    assert_eq!(ra.poses.len(), 8);
+    for (p, q) in ra.poses.iter().zip(&rb.poses) {
+        let without_times = |p: &glenosim::study::abduction::PoseResult| {
+            let mut v = serde_json::to_value(p).unwrap();
+            v.as_object_mut().unwrap().remove("profile");
+            v
+        };
+        assert_eq!(without_times(p), without_times(q), "{} {}°", p.method, p.elevation_deg);
+    }
 }

@@ -5,7 +5,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{glenosim, glenosim_command, small_mesh, LOAD};
+use common::{glenosim, glenosim_command, output_text, small_mesh, LOAD};
 use glenosim::mesh::msh_writer::write_msh;
 
 fn scratch(name: &str) -> PathBuf {
@@ -87,6 +87,22 @@ fn check_prints_every_default() {
     assert_eq!(o.status.code(), Some(0));
     let stdout = String::from_utf8_lossy(&o.stdout);
     for key in ["head_radius_mm = 24.0", "young_modulus_mpa = 500.0", "poisson_ratio = 0.4", "contact_size_mm = 0.4", "force_tolerance"] {
+        assert!(stdout.contains(key), "check output lacks `{key}`:\n{stdout}");
+    }
+    // An abduction study with nothing said about the sharing, checked from another directory: the
+    // default study's sharing, the bundled EMG table named as such.
+    std::fs::write(&scenario, "[kinematics]\n").unwrap();
+    let o = glenosim_command().arg("check").arg(&scenario).current_dir(&dir).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", output_text(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    for key in [
+        "methods = [\n    \"stress\",\n    \"emg\",\n]",
+        "file = \"bundled: emg_abduction_deltoid_infraspinatus_seth2019.csv\"",
+        "outside_range = \"hold\"",
+        "teres_minor = 0.2",
+        "kind = \"implant\"\nmargin_deg = 5.0",
+        "#   sharing.emg.file = bundled: emg_abduction_deltoid_infraspinatus_seth2019.csv",
+    ] {
         assert!(stdout.contains(key), "check output lacks `{key}`:\n{stdout}");
     }
     let _ = std::fs::remove_dir_all(&dir);

@@ -28,6 +28,7 @@ stability = { kind = "cone", half_angle_deg = 25.0 }
 [sharing.emg]
 file = "EMG"
 outside_range = "hold"
+min_activation_by_unit = {}
 [output]
 figures = false
 report = false
@@ -188,7 +189,7 @@ fn a_failing_variant_is_reported_and_the_others_finish() {
     std::fs::write(dir.join("broken.msh"), "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n").unwrap();
     let study = write_study(
         &dir,
-        "[kinematics]\nelevation_deg = { from = 30.0, to = 90.0, step = 60.0 }\n[sharing]\nstability = { kind = \"cone\", half_angle_deg = 25.0 }\n[output]\nfigures = false\nreport = false\n[study]\nvary.\"implant.mesh\" = [\"broken.msh\", \"good.msh\"]\n",
+        "[kinematics]\nelevation_deg = { from = 30.0, to = 90.0, step = 60.0 }\n[sharing]\nmethods = [\"stress\"]\nstability = { kind = \"cone\", half_angle_deg = 25.0 }\n[output]\nfigures = false\nreport = false\n[study]\nvary.\"implant.mesh\" = [\"broken.msh\", \"good.msh\"]\n",
     );
     let out = dir.join("out");
     let o = glenosim(&["run", study.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"]);
