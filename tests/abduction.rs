@@ -390,6 +390,14 @@ fn minimum_activations_name_unknown_units_and_the_emg_table_applies_to_the_emg_m
     // the larger of the general value and the EMG table's
     assert_eq!(at(&s.co_contraction_emg, "subscapularis_middle"), 0.01);
     assert_eq!(at(&s.co_contraction, "deltoid_middle"), 0.01);
+    // The default co-contraction names units of the default set: with the MoBL-ARMS set (no
+    // supraspinatus_anterior, no teres_minor) its other entries apply and the rest are left out;
+    // the same name written by the user is an error.
+    let mobl = setup(&scenario("[muscles]\nset = \"mobl_arms\"\n")).unwrap();
+    let at_mobl = |name: &str| mobl.co_contraction_emg.min_activation[mobl.units.iter().position(|u| u.name == name).unwrap()];
+    assert_eq!((at_mobl("subscapularis_middle"), at_mobl("supraspinatus")), (0.2, 0.0));
+    let e = setup(&scenario("[muscles]\nset = \"mobl_arms\"\n[sharing.emg.min_activation_by_unit]\nteres_minor = 0.2\n")).err().unwrap().to_string();
+    assert!(e.contains("sharing.emg.min_activation_by_unit.teres_minor") && e.contains("no muscle unit"), "{e}");
 }
 
 /// Fail fast (issue 8 part 5, docs/MODEL.md §9): on a rim 10 mm across (θ_rim = asin(5/30) =
