@@ -461,7 +461,7 @@ fn the_default_scenario_s_sharing_is_what_an_empty_sharing_table_means() {
     let (ta, tb) = (a.emg.as_ref().unwrap(), b.emg.as_ref().unwrap());
     assert!(ta.source().ends_with("emg_abduction_deltoid_infraspinatus_seth2019.csv"), "{}", ta.source());
     assert_eq!(tb.source(), "bundled: emg_abduction_deltoid_infraspinatus_seth2019.csv");
-    for &elevation in &a.kinematics.elevations_deg {
+    for &elevation in &a.kinematics.as_ref().expect("a sweep").elevations_deg {
         assert_eq!(ta.targets(&names, elevation), tb.targets(&names, elevation), "{elevation}°");
     }
     let short = |t: &toml::Table| {

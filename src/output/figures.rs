@@ -565,7 +565,7 @@ fn motion_plots(result: &AbductionResult, motion: &MotionResult, legend: &[(Stri
             "Muscle work per phase".to_string(),
             "Positive (up) and negative (down) work of each muscle unit in each phase of the motion (J), one colour per force-sharing method; a unit whose phase holds a frame without a solution has no bar there.".to_string(),
         ),
-        figure("Muscle work per phase", unit_axis, work_panels, (phases, 1), (1400, 420)),
+        figure("Muscle work per phase", unit_axis, work_panels, (phases, 1), (2000, 420)),
     ));
     if !motion.emg_agreement.is_empty() {
         let units: Vec<String> = motion.emg_agreement.iter().fold(Vec::new(), |mut v, a| {
