@@ -327,6 +327,32 @@ fn default_study_converges_and_every_pose_balances() {
 }
 
 #[test]
+fn the_patch_aware_rim_limit_holds_a_2kg_frontal_lift_and_keeps_its_patch_inside_the_rim() {
+    // Issue 8: 2 kg in the hand, frontal plane (scenarios/lift_2kg_frontal.toml, coarse mesh, 30° steps).
+    // With the former fixed 5° margin no pose from 45–50° on converged (the patch cut by the rim); with the
+    // patch-aware limit every pose must converge, and where the limit is active the joint force must sit
+    // θ_p(|F|) inside the rim (docs/MODEL.md §8.3).
+    let text = format!(
+        "{COARSE}[kinematics]\nelevation_deg = {{ from = 0.0, to = 120.0, step = 30.0 }}\nplane_of_elevation_deg = 0.0\nhand_load_n = 19.6\n[sharing]\nstability = {{ kind = \"implant\", patch_margin = true }}\n"
+    );
+    let (r, _) = run_abduction_study(&scenario(&text), Default::default()).unwrap();
+    let patch = glenosim::sharing::HertzPatch::new(24.0, 30.0, 500.0, 0.4);
+    for p in &r.poses {
+        assert_eq!(p.status, PoseStatus::Converged, "{}°: {:?}", p.elevation_deg, p.message);
+        // the rim of the default implant is 30° in every direction (30 × 30 mm, R = 30 mm)
+        let allowed = 30.0 - patch.half_angle_deg(p.joint_force_n);
+        // 0.02°: twice the fixed point's tolerance on θ_p (solve::pose, PATCH_TOLERANCE_DEG = 0.01°)
+        assert!((p.allowed_angle_deg - allowed).abs() < 0.02, "{}°: allowed {} vs 30° − θ_p = {allowed}", p.elevation_deg, p.allowed_angle_deg);
+        // the rows are inscribed in the limit (edges on it, facets inside), so the force is within it
+        assert!(p.joint_force_angle_deg <= p.allowed_angle_deg + 1e-6, "{}°: {} beyond {}", p.elevation_deg, p.joint_force_angle_deg, p.allowed_angle_deg);
+        println!("{}°: {:.0} N, {:.2}° (allowed {:.2}°), active {}", p.elevation_deg, p.joint_force_n, p.joint_force_angle_deg, p.allowed_angle_deg, p.stability_active);
+    }
+    // the load needs the limit at 60° and above (the muscles' own joint force points 58.6° off the normal at
+    // 60°, examples/pose_trace.rs): the poses held by it must say so
+    assert!(r.poses.iter().filter(|p| p.elevation_deg >= 60.0).all(|p| p.stability_active));
+}
+
+#[test]
 fn without_a_stability_limit_every_pose_is_held_by_the_rim_or_reported_against_it() {
     // `none`: a converged pose's joint force can only lie within the rim (the contact resultant lies in
     // the cone of the normals of the touching surface, all inside the rim); a pose the muscles cannot

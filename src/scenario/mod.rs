@@ -20,7 +20,7 @@ use crate::contact::ContactSettings;
 use crate::mesh::generator::{CapGeometry, MeshControls};
 use crate::sharing::settings::{EmgSettings, SharingSettings};
 use crate::solve::NewtonSettings;
-use crate::sharing::{ImplantRim, QpAlgorithm, StabilityLimit, UntrackedTreatment};
+use crate::sharing::{HertzPatch, ImplantRim, QpAlgorithm, StabilityLimit, UntrackedTreatment};
 
 pub mod kinematics;
 pub mod muscles;
@@ -195,8 +195,9 @@ impl Default for SharingSpec {
 }
 
 impl SharingSpec {
-    /// The domain settings of the study's sharing; `rim` is the implant's, for the `implant` kind.
-    pub fn settings(&self, rim: ImplantRim) -> SharingSettings {
+    /// The domain settings of the study's sharing; `rim` and `patch` are the implant's, for the `implant`
+    /// kind (`patch` used only with `patch_margin = true`).
+    pub fn settings(&self, rim: ImplantRim, patch: HertzPatch) -> SharingSettings {
         let emg = self.emg.as_ref().map_or_else(EmgSettings::default, |e| EmgSettings {
             untracked: match e.untracked {
                 UntrackedMuscles::Stress => UntrackedTreatment::StressCriterion { reference_stress_mpa: e.reference_stress_mpa },
@@ -207,7 +208,9 @@ impl SharingSpec {
         let stability = match self.stability {
             StabilitySpec::None => StabilityLimit::None,
             StabilitySpec::Cone { half_angle_deg } => StabilityLimit::Cone { half_angle_deg },
-            StabilitySpec::Implant { margin_deg } => StabilityLimit::Implant { rim, margin_deg },
+            StabilitySpec::Implant { margin_deg, patch_margin } => {
+                StabilityLimit::Implant { rim, margin_deg, patch: patch_margin.then_some(patch), patch_deg: 0.0 }
+            }
             StabilitySpec::Soft { shear_area_mm2 } => StabilityLimit::Soft { shear_area_mm2 },
         };
         SharingSettings { methods: self.methods.clone(), algorithm: self.algorithm, emg, stability }
@@ -223,10 +226,14 @@ pub enum StabilitySpec {
     /// joint force's shear/compression and its angle against the angle the rim allows.
     None,
     /// The limit the implant itself sets: F within the cone of articular normals inside the elliptical
-    /// rim (`sharing::ImplantRim`), every direction `margin_deg` (default 0: the rim itself) inside.
+    /// rim (`sharing::ImplantRim`), every direction `margin_deg` (default 0: the rim itself) inside; with
+    /// `patch_margin = true` also the half-angle of the joint force's Hertz contact patch inside, so that the
+    /// whole patch stays on the articular surface (`sharing::HertzPatch`, docs/MODEL.md §8.3; default false).
     Implant {
         #[serde(default)]
         margin_deg: f64,
+        #[serde(default)]
+        patch_margin: bool,
     },
     /// A free cone: F within `half_angle_deg` (in (0, 90)) of the inward glenoid normal, on 16 inscribed
     /// facets (the convention of musculoskeletal shoulder models).
@@ -559,7 +566,7 @@ impl LoadedScenario {
                     ));
                 }
             }
-            StabilitySpec::Implant { margin_deg } => {
+            StabilitySpec::Implant { margin_deg, .. } => {
                 // the rim's smallest angle from the normal, asin(min(a, b)/R) (sharing::ImplantRim)
                 let min_rim = (im.rim_si_mm.min(im.rim_ap_mm) / 2.0 / im.glenoid_radius_mm).asin().to_degrees();
                 if !(margin_deg >= 0.0 && margin_deg < min_rim) {
@@ -624,8 +631,9 @@ impl LoadedScenario {
         let sh = &self.scenario.sharing;
         let stability = match sh.stability {
             StabilitySpec::None => "none: the muscles alone hold the head".to_string(),
-            StabilitySpec::Implant { margin_deg } => {
-                format!("implant: the joint force within the implant's rim (margin {margin_deg}°)")
+            StabilitySpec::Implant { margin_deg, patch_margin } => {
+                let patch = if patch_margin { " + the half-angle of its Hertz contact patch" } else { "" };
+                format!("implant: the joint force within the implant's rim (margin {margin_deg}°{patch})")
             }
             StabilitySpec::Cone { half_angle_deg } => {
                 format!("cone: the joint force within {half_angle_deg}° of the glenoid normal (a chosen angle, not a property of the implant)")
@@ -678,7 +686,8 @@ mod tests {
     fn empty_tables_mean_the_domain_defaults() {
         let s = parse("[implant]\n[mesh]\n[solver]\n[sharing]\n[kinematics]\n").unwrap().scenario;
         let rim = ImplantRim { glenoid_radius_mm: 30.0, rim_si_mm: 30.0, rim_ap_mm: 30.0 };
-        assert_eq!(s.sharing.settings(rim), SharingSettings::default());
+        let patch = HertzPatch::new(24.0, 30.0, 500.0, 0.4);
+        assert_eq!(s.sharing.settings(rim, patch), SharingSettings::default());
         let newton = NewtonSettings::default();
         assert_eq!(
             (s.solver.max_iterations, s.solver.force_tolerance, s.solver.increment_tolerance_mm, s.solver.candidate_margin_mm),
@@ -687,7 +696,7 @@ mod tests {
         let c = MeshControls::default();
         assert_eq!((s.mesh.contact_size_mm, s.mesh.fine_radius_mm, s.mesh.growth, s.mesh.max_size_mm), (c.contact_size_mm, c.fine_radius_mm, c.growth, c.max_size_mm));
         assert_eq!(s.implant.glenoid_radius_mm, CapGeometry::default().glenoid_radius_mm);
-        let emg = parse("[sharing]\nmethods = [\"stress\"]\n[sharing.emg]\nfile = \"x.csv\"\n").unwrap().scenario.sharing.settings(rim).emg;
+        let emg = parse("[sharing]\nmethods = [\"stress\"]\n[sharing.emg]\nfile = \"x.csv\"\n").unwrap().scenario.sharing.settings(rim, patch).emg;
         assert_eq!(emg, EmgSettings::default());
     }
 
@@ -735,8 +744,8 @@ mod tests {
         for (text, want) in [
             ("[sharing]\n", StabilitySpec::None),
             ("[sharing]\nstability = { kind = \"none\" }\n", StabilitySpec::None),
-            ("[sharing]\nstability = { kind = \"implant\" }\n", StabilitySpec::Implant { margin_deg: 0.0 }),
-            ("[sharing]\nstability = { kind = \"implant\", margin_deg = 2.0 }\n", StabilitySpec::Implant { margin_deg: 2.0 }),
+            ("[sharing]\nstability = { kind = \"implant\" }\n", StabilitySpec::Implant { margin_deg: 0.0, patch_margin: false }),
+            ("[sharing]\nstability = { kind = \"implant\", margin_deg = 2.0 }\n", StabilitySpec::Implant { margin_deg: 2.0, patch_margin: false }),
             ("[sharing]\nstability = { kind = \"cone\", half_angle_deg = 20.0 }\n", StabilitySpec::Cone { half_angle_deg: 20.0 }),
         ] {
             assert_eq!(parse(text).unwrap().scenario.sharing.stability, want, "{text}");

@@ -90,7 +90,7 @@ mod stability;
 mod tests;
 
 pub use stability::{
-    ConeShape, ImplantRim, ShearPenalty, StabilityCone, StabilityLimit, DEFAULT_CONE_FACETS, DEFAULT_SHEAR_AREA_MM2, SOFT_ACTIVE_REL_CHANGE,
+    ConeShape, HertzPatch, ImplantRim, ShearPenalty, StabilityCone, StabilityLimit, DEFAULT_CONE_FACETS, DEFAULT_SHEAR_AREA_MM2, SOFT_ACTIVE_REL_CHANGE,
 };
 
 use qp::{BoundState, BoxQp, BoxQpDirection, QpFailure, QpOutcome, SolveOptions, EQUILIBRIUM_REL_TOL};

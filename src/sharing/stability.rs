@@ -55,9 +55,12 @@ pub enum StabilityLimit {
     None,
     /// A circular cone of a chosen half-angle (degrees), [`DEFAULT_CONE_FACETS`] facets.
     Cone { half_angle_deg: f64 },
-    /// The implant's own rim limit ([`ImplantRim`]), every edge `margin_deg` inside the rim,
-    /// [`DEFAULT_CONE_FACETS`] facets.
-    Implant { rim: ImplantRim, margin_deg: f64 },
+    /// The implant's own rim limit ([`ImplantRim`]), every edge `margin_deg + patch_deg` inside the rim,
+    /// [`DEFAULT_CONE_FACETS`] facets. With `patch` the limit keeps the whole Hertz contact patch of the
+    /// joint force inside the rim: `patch_deg` is the patch half-angle θ_p(|F|) at the pose's joint force,
+    /// set by the pose solver by a fixed point on |F| (`solve::pose`, docs/MODEL.md §8.3); without it
+    /// `patch_deg` is 0.
+    Implant { rim: ImplantRim, margin_deg: f64, patch: Option<HertzPatch>, patch_deg: f64 },
     /// No hard limit: the shear of the joint force is penalised in the cost ([`ShearPenalty`]).
     Soft { shear_area_mm2: f64 },
 }
@@ -239,6 +242,76 @@ fn polygon_facets(n: [f64; 3], edges: &[[f64; 3]]) -> Vec<[f64; 3]> {
     let sign = if raw.first().is_some_and(|w| dot3(*w, n) < 0.0) { -1.0 } else { 1.0 };
     // w·(−n) < 0 ⇔ w·n > 0
     raw.into_iter().map(|w| w.map(|x| sign * x)).collect()
+}
+
+impl StabilityLimit {
+    /// The rim limit's total margin inside the rim, δ = margin + θ_p (degrees); 0 for other kinds.
+    pub fn rim_margin_deg(&self) -> f64 {
+        match self {
+            StabilityLimit::Implant { margin_deg, patch_deg, .. } => margin_deg + patch_deg,
+            _ => 0.0,
+        }
+    }
+
+    /// θ_p at a joint force of `force_n` (N) for the patch-aware rim limit, degrees; 0 for every other limit.
+    pub fn patch_deg_at(&self, force_n: f64) -> f64 {
+        match self {
+            StabilityLimit::Implant { patch: Some(p), .. } => p.half_angle_deg(force_n),
+            _ => 0.0,
+        }
+    }
+
+    /// The same limit with the patch half-angle θ_p set to `patch_deg` (only the patch-aware rim limit
+    /// has one; every other limit is returned unchanged).
+    pub fn with_patch_deg(self, patch_deg: f64) -> Self {
+        match self {
+            StabilityLimit::Implant { rim, margin_deg, patch: Some(p), .. } => {
+                StabilityLimit::Implant { rim, margin_deg, patch: Some(p), patch_deg }
+            }
+            other => other,
+        }
+    }
+}
+
+/// The Hertz contact patch of a rigid sphere (radius R_h) in a conforming elastic cavity (radius R_g >
+/// R_h), which sets how far inside the rim a joint force must point for its whole patch to stay on the
+/// articular surface (docs/MODEL.md §8.3). Hertz (Johnson 1985, Contact Mechanics, §4.2):
+///
+/// ```text
+///     a(F) = (3 F R* / (4 E*))^(1/3),   R* = R_h R_g / (R_g − R_h),   E* = E / (1 − ν²)   (rigid head)
+///     θ_p(F) = asin(min(a / R_g, 1))                                                      (patch half-angle)
+/// ```
+///
+/// On the default implant (R_h = 24, R_g = 30 mm, E = 500 MPa, ν = 0.4: R* = 120 mm, E* = 595 MPa)
+/// θ_p is 7.5° at 400 N and 10.2° at 1000 N. validation/hertz finds the contact radius of the FE model
+/// within 1.5 % of this formula on a thick implant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HertzPatch {
+    /// R* (mm).
+    pub effective_radius_mm: f64,
+    /// E* (MPa).
+    pub effective_modulus_mpa: f64,
+    /// R_g (mm).
+    pub glenoid_radius_mm: f64,
+}
+
+impl HertzPatch {
+    /// The patch of a rigid head of radius `head_radius_mm` in a glenoid of radius `glenoid_radius_mm`
+    /// (larger) of Young's modulus `young_mpa` and Poisson ratio `poisson`.
+    pub fn new(head_radius_mm: f64, glenoid_radius_mm: f64, young_mpa: f64, poisson: f64) -> Self {
+        Self {
+            effective_radius_mm: head_radius_mm * glenoid_radius_mm / (glenoid_radius_mm - head_radius_mm),
+            effective_modulus_mpa: young_mpa / (1.0 - poisson * poisson),
+            glenoid_radius_mm,
+        }
+    }
+
+    /// θ_p(F): the half-angle of the patch at a joint force of `force_n` (N), seen from the glenoid's
+    /// centre of curvature, degrees.
+    pub fn half_angle_deg(&self, force_n: f64) -> f64 {
+        let a = (3.0 * force_n.max(0.0) * self.effective_radius_mm / (4.0 * self.effective_modulus_mpa)).cbrt();
+        (a / self.glenoid_radius_mm).min(1.0).asin().to_degrees()
+    }
 }
 
 /// The elliptical rim of a spherical glenoid (module doc): what joint force directions it admits.

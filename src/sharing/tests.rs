@@ -1447,3 +1447,15 @@ fn sensitivities_with_the_shear_penalty_match_central_differences() {
     println!("sensitivity with the shear penalty: {tested} problems, max relative error {worst:.2e}");
     assert!(tested >= 90, "{tested} tested");
 }
+
+#[test]
+fn hertz_patch_half_angle_of_the_default_implant() {
+    // R* = 24·30/6 = 120 mm, E* = 500/(1 − 0.4²) = 595.2 MPa; a = (3·1000·120/(4·595.2))^(1/3) = 5.326 mm at
+    // 1000 N, asin(5.326/30) = 10.23° (hand computation, docs/MODEL.md §8.3); θ_p grows as F^(1/3)
+    let p = super::HertzPatch::new(24.0, 30.0, 500.0, 0.4);
+    assert!((p.effective_radius_mm - 120.0).abs() < 1e-12 && (p.effective_modulus_mpa - 500.0 / 0.84).abs() < 1e-9);
+    assert!((p.half_angle_deg(1000.0) - 10.23).abs() < 0.01, "{}", p.half_angle_deg(1000.0));
+    let a = |f: f64| p.half_angle_deg(f).to_radians().sin() * 30.0;
+    assert!((a(8000.0) / a(1000.0) - 2.0).abs() < 1e-12);
+    assert_eq!(p.half_angle_deg(0.0), 0.0);
+}

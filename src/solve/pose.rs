@@ -31,7 +31,7 @@ use crate::contact::{solve_contact, ContactError, ContactSettings, ContactState,
 use crate::geometry::frames::GlenoidFrame;
 use crate::geometry::ArmPose;
 use crate::muscle::{arm_load, evaluate_all, MuscleState, MuscleUnit};
-use crate::sharing::{ConeShape, ImplantRim, SharingError, SharingSolution, StabilityLimit, DEFAULT_CONE_FACETS, SOFT_ACTIVE_REL_CHANGE};
+use crate::sharing::{ConeShape, HertzPatch, ImplantRim, SharingError, SharingSolution, StabilityLimit, DEFAULT_CONE_FACETS, SOFT_ACTIVE_REL_CHANGE};
 use crate::solve::newton::{self, Evaluation, NewtonControl, NewtonError, NewtonProblem, NewtonRecord, NewtonSettings};
 use crate::solve::sharing_data::{share, SharingData};
 
@@ -98,6 +98,9 @@ pub struct PoseEvaluation {
     /// solve (compliance blocks built on the way included), s.
     pub sharing_s: f64,
     pub contact_s: f64,
+    /// The rim limit's margin inside the rim at this evaluation, margin + θ_p (degrees; 0 for other
+    /// stability kinds).
+    pub rim_margin_deg: f64,
 }
 
 /// One part's term of the humerus's force equation: its force on the humerus and the
@@ -146,8 +149,8 @@ pub fn muscle_side(input: &PoseInput, c: Vector3<f64>) -> Result<MuscleSide, Pos
     let axis = input.frame.normal().normalize();
     // The implant's rim cone is built in glenoid axes and turned into the scapula frame.
     let rim_edges: Vec<[f64; 3]> = match input.stability {
-        StabilityLimit::Implant { rim, margin_deg } => rim
-            .cone_edges(margin_deg, DEFAULT_CONE_FACETS)
+        StabilityLimit::Implant { rim, .. } => rim
+            .cone_edges(input.stability.rim_margin_deg(), DEFAULT_CONE_FACETS)
             .into_iter()
             .map(|v| (input.frame.glenoid_to_scapula * Vector3::from(v)).into())
             .collect(),
@@ -216,6 +219,7 @@ pub fn evaluate_pose(
         jacobian_n_per_mm,
         sharing_s,
         contact_s,
+        rim_margin_deg: input.stability.rim_margin_deg(),
     })
 }
 
@@ -415,9 +419,14 @@ pub fn solve_pose_profiled(
 ) -> Result<(PoseEvaluation, NewtonRecord), PoseError> {
     let t0 = Instant::now();
     let (blocks0, compliance_s0) = (compliance.blocks_built, compliance.solve_s);
-    let outcome = {
-        let mut problem = PoseProblem { input, compliance: &mut *compliance, warm_active: warm_active.to_vec(), contact_settings, profile: &mut *profile };
-        newton::solve(&mut problem, start_mm, settings, control)
+    let outcome = match input.stability {
+        StabilityLimit::Implant { patch: Some(patch), patch_deg, .. } => {
+            solve_with_patch_margin(input, &patch, patch_deg, compliance, start_mm, warm_active, contact_settings, settings, control, profile)
+        }
+        _ => {
+            let mut problem = PoseProblem { input, compliance: &mut *compliance, warm_active: warm_active.to_vec(), contact_settings, profile: &mut *profile };
+            newton::solve(&mut problem, start_mm, settings, control)
+        }
     };
     let compliance_s = compliance.solve_s - compliance_s0;
     profile.compliance_blocks += compliance.blocks_built - blocks0;
@@ -430,6 +439,90 @@ pub fn solve_pose_profiled(
         Err(NewtonError::Cancelled) => Err(PoseError::Cancelled),
         Err(NewtonError::Problem(e)) => Err(e),
     }
+}
+
+/// Outer iterations of the patch margin's fixed point θ_p = θ_p(|F|) (at most), and the change of θ_p
+/// below which it has settled, degrees. The map contracts: a larger margin asks more of the cuff and a
+/// larger |F|, but θ_p grows only as |F|^(1/3) (measured on the 2 kg frontal lift: dθ_p/d|F| ≈ 0.0034 °/N
+/// at 1000 N, d|F|/dδ ≈ 80 N/°, a factor 0.27 per step), so 0.01° is reached in a few steps.
+const PATCH_ITERATIONS: usize = 8;
+const PATCH_TOLERANCE_DEG: f64 = 0.01;
+
+/// The pose solved under the patch-aware rim limit (docs/MODEL.md §8.3): the rim's rows are those of the
+/// margin δ = margin + θ_p, θ_p the Hertz patch half-angle at the joint force |F|. θ_p depends on the
+/// forces the limit itself shapes, so it is found by a fixed point around Newton: θ_p from the sharing
+/// alone at the start centre (from `patch_deg`, or from 0 if that margin admits no forces), a Newton solve
+/// with θ_p held (so its tangent is exact), θ_p recomputed from the converged contact force, again from the
+/// converged state until θ_p changes by less than [`PATCH_TOLERANCE_DEG`]. The record sums every run's
+/// iterations; it is converged only if the last run converged and θ_p settled.
+#[allow(clippy::too_many_arguments)]
+fn solve_with_patch_margin(
+    input: &PoseInput,
+    patch: &HertzPatch,
+    patch_deg: f64,
+    compliance: &mut SurfaceCompliance,
+    start_mm: Vector3<f64>,
+    warm_active: &[usize],
+    contact_settings: &ContactSettings,
+    settings: &NewtonSettings,
+    control: NewtonControl,
+    profile: &mut PoseProfile,
+) -> Result<newton::Solution<3, PoseEvaluation>, NewtonError<PoseError>> {
+    let with = |theta: f64| PoseInput { stability: input.stability.with_patch_deg(theta), ..*input };
+    // θ_p at the start centre from the sharing alone: a monotone fixed point from below.
+    let mut theta = patch_deg;
+    if muscle_side(&with(theta), start_mm).is_err() {
+        theta = 0.0;
+    }
+    for _ in 0..PATCH_ITERATIONS {
+        let side = muscle_side(&with(theta), start_mm).map_err(NewtonError::Problem)?;
+        profile.sharing_qps += 1;
+        profile.sharing_s += side.sharing_s;
+        let next = patch.half_angle_deg(side.resultant_n().norm());
+        let settled = (next - theta).abs() < PATCH_TOLERANCE_DEG;
+        theta = next;
+        if settled {
+            break;
+        }
+    }
+    let (mut start, mut warm) = (start_mm, warm_active.to_vec());
+    let mut total = NewtonRecord::with_active_sets(POSE_ACTIVE_SETS);
+    for round in 0..PATCH_ITERATIONS {
+        let limited = with(theta);
+        let mut problem = PoseProblem { input: &limited, compliance: &mut *compliance, warm_active: warm.clone(), contact_settings, profile: &mut *profile };
+        let mut solution = newton::solve(&mut problem, start, settings, control)?;
+        let r = &solution.record;
+        total.iterations += r.iterations;
+        total.line_search_cuts += r.line_search_cuts;
+        total.residual_history_n.extend(&r.residual_history_n);
+        total.increment_history_mm.extend(&r.increment_history_mm);
+        for (name, n) in &r.active_set_changes {
+            *total.active_set_changes.entry(name).or_default() += n;
+        }
+        total.restarted |= r.restarted;
+        if !r.converged {
+            total.stop_reason = r.stop_reason.clone();
+            solution.record = total;
+            return Ok(solution);
+        }
+        let next = patch.half_angle_deg(solution.evaluation.data.contact_force_on_head_n.norm());
+        if (next - theta).abs() < PATCH_TOLERANCE_DEG {
+            total.converged = true;
+            solution.record = total;
+            return Ok(solution);
+        }
+        if round + 1 == PATCH_ITERATIONS {
+            total.stop_reason = Some(format!(
+                "the rim limit's patch margin did not settle in {PATCH_ITERATIONS} rounds (θ_p {theta:.3}° → {next:.3}°)"
+            ));
+            solution.record = total;
+            return Ok(solution);
+        }
+        theta = next;
+        start = solution.evaluation.data.head_centre_mm;
+        warm = solution.evaluation.data.contact.active.clone();
+    }
+    unreachable!("the loop returns in its last round")
 }
 
 /// The head seated rigidly along the resultant: c and the muscle + load resultant there.

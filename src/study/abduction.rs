@@ -25,7 +25,7 @@ use crate::muscle::MuscleUnit;
 use crate::scenario::muscles::muscle_units;
 use crate::scenario::LoadedScenario;
 use crate::sharing::settings::{EmgOutsideRange, SharingMethod, SharingSettings};
-use crate::sharing::{ImplantRim, SharingError, StabilityLimit};
+use crate::sharing::{HertzPatch, ImplantRim, SharingError, StabilityLimit};
 use crate::solve::newton::Retry;
 use crate::scenario::Predictor;
 use crate::solve::pose::{rigid_seat, rim_check, solve_pose_profiled, unsolved_record, CoContraction, PoseError, PoseInput, PoseProfile, PoseSharing, LARGE_STEP_MM};
@@ -197,7 +197,8 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     let frame = GlenoidFrame::new(s.implant.version_deg, s.implant.inclination_deg)
         .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let rim = ImplantRim { glenoid_radius_mm: s.implant.glenoid_radius_mm, rim_si_mm: s.implant.rim_si_mm, rim_ap_mm: s.implant.rim_ap_mm };
-    let sharing = s.sharing.settings(rim);
+    let patch = HertzPatch::new(s.implant.head_radius_mm, s.implant.glenoid_radius_mm, s.material.young_modulus_mpa, s.material.poisson_ratio);
+    let sharing = s.sharing.settings(rim, patch);
     let emg = match (&s.sharing.emg, sharing.methods.contains(&SharingMethod::Emg)) {
         (Some(spec), true) => {
             // A column of a unit the scenario removes (`[muscles] remove`, a cuff tear) is read and
@@ -250,12 +251,12 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
 
 /// The joint force's angle from the inward normal and the angle the glenoid allows in its direction
 /// (degrees; see [`PoseResult::allowed_angle_deg`]); `force_glenoid_n` in glenoid axes.
-fn angle_against_limit(setup: &AbductionSetup, force_glenoid_n: Vector3<f64>) -> (f64, f64) {
+fn angle_against_limit(setup: &AbductionSetup, force_glenoid_n: Vector3<f64>, rim_margin_deg: f64) -> (f64, f64) {
     let (angle, rim_deg) = setup.rim.angle_and_rim_deg(force_glenoid_n.into());
     let allowed = match setup.stability {
         StabilityLimit::None => rim_deg,
         StabilityLimit::Cone { half_angle_deg } => half_angle_deg,
-        StabilityLimit::Implant { margin_deg, .. } => rim_deg - margin_deg,
+        StabilityLimit::Implant { .. } => rim_deg - rim_margin_deg,
         StabilityLimit::Soft { .. } => rim_deg,
     };
     (angle, allowed)
@@ -321,6 +322,8 @@ pub fn run_abduction_on(
         // The first pose starts from the seated head pressed 0.02 mm into the glenoid.
         let mut start = seated - setup.frame.normal() * 0.02;
         let mut warm: Vec<usize> = Vec::new();
+        // The patch-aware rim limit's θ_p of the last converged pose: where the next pose's fixed point starts.
+        let mut patch_deg = 0.0;
         for pose in &setup.poses {
             if control.cancelled() {
                 return Err(StudyError::Cancelled);
@@ -345,7 +348,7 @@ pub fn run_abduction_on(
                 arm_mass_kg: setup.kinematics.arm_mass_kg,
                 hand_load_n: setup.kinematics.hand_load_n,
                 sharing: &sharing,
-                stability: setup.stability,
+                stability: setup.stability.with_patch_deg(patch_deg),
                 co_contraction: if *method == SharingMethod::Emg { &setup.co_contraction_emg } else { &setup.co_contraction },
                 rim_check: rim,
             };
@@ -400,6 +403,7 @@ pub fn run_abduction_on(
                     if record.converged {
                         start = eval.head_centre_mm;
                         warm = eval.contact.active.clone();
+                        patch_deg = setup.stability.patch_deg_at(eval.contact_force_on_head_n.norm());
                     }
                     let contact = contact_summary(&prepared.surface, &eval.contact);
                     let node_force = super::node_forces(&prepared.surface, &eval.contact);
@@ -407,7 +411,7 @@ pub fn run_abduction_on(
                     // What the glenoid is asked to hold: the muscle + load resultant in the glenoid
                     // frame, its angle from the inward normal against the angle the glenoid allows.
                     let g = setup.frame.vector_to_glenoid(eval.muscle_and_load_resultant_n());
-                    let (joint_force_angle_deg, allowed_angle_deg) = angle_against_limit(setup, g);
+                    let (joint_force_angle_deg, allowed_angle_deg) = angle_against_limit(setup, g, eval.rim_margin_deg);
                     let message = (!record.converged).then(|| {
                         // Shear over compression: beyond the cavity's conformity the head has no
                         // equilibrium (it would dislocate).
