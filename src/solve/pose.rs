@@ -40,6 +40,9 @@ pub use crate::solve::sharing_data::{CoContraction, PoseSharing};
 /// The record of a pose's solve: the driver's record, with the pose's active-set counters.
 pub type PoseRecord = NewtonRecord;
 
+/// A Newton run's outcome on a pose.
+type PoseSolution = newton::Solution<3, PoseEvaluation>;
+
 /// Everything fixed at one pose.
 pub struct PoseInput<'a> {
     pub units: &'a [MuscleUnit],
@@ -419,14 +422,15 @@ pub fn solve_pose_profiled(
 ) -> Result<(PoseEvaluation, NewtonRecord), PoseError> {
     let t0 = Instant::now();
     let (blocks0, compliance_s0) = (compliance.blocks_built, compliance.solve_s);
+    let mut newton_run = |input: &PoseInput, start: Vector3<f64>, warm: &[usize], profile: &mut PoseProfile| {
+        let mut problem = PoseProblem { input, compliance: &mut *compliance, warm_active: warm.to_vec(), contact_settings, profile };
+        newton::solve(&mut problem, start, settings, control)
+    };
     let outcome = match input.stability {
         StabilityLimit::Implant { patch: Some(patch), patch_deg, .. } => {
-            solve_with_patch_margin(input, &patch, patch_deg, compliance, start_mm, warm_active, contact_settings, settings, control, profile)
+            solve_with_patch_margin(input, &patch, patch_deg, start_mm, warm_active, profile, &mut newton_run)
         }
-        _ => {
-            let mut problem = PoseProblem { input, compliance: &mut *compliance, warm_active: warm_active.to_vec(), contact_settings, profile: &mut *profile };
-            newton::solve(&mut problem, start_mm, settings, control)
-        }
+        _ => newton_run(input, start_mm, warm_active, profile),
     };
     let compliance_s = compliance.solve_s - compliance_s0;
     profile.compliance_blocks += compliance.blocks_built - blocks0;
@@ -455,19 +459,16 @@ const PATCH_TOLERANCE_DEG: f64 = 0.01;
 /// with θ_p held (so its tangent is exact), θ_p recomputed from the converged contact force, again from the
 /// converged state until θ_p changes by less than [`PATCH_TOLERANCE_DEG`]. The record sums every run's
 /// iterations; it is converged only if the last run converged and θ_p settled.
-#[allow(clippy::too_many_arguments)]
+/// `newton_run` is one Newton solve of a pose input from a start centre and contact set.
 fn solve_with_patch_margin(
     input: &PoseInput,
     patch: &HertzPatch,
     patch_deg: f64,
-    compliance: &mut SurfaceCompliance,
     start_mm: Vector3<f64>,
     warm_active: &[usize],
-    contact_settings: &ContactSettings,
-    settings: &NewtonSettings,
-    control: NewtonControl,
     profile: &mut PoseProfile,
-) -> Result<newton::Solution<3, PoseEvaluation>, NewtonError<PoseError>> {
+    newton_run: &mut dyn FnMut(&PoseInput, Vector3<f64>, &[usize], &mut PoseProfile) -> Result<PoseSolution, NewtonError<PoseError>>,
+) -> Result<PoseSolution, NewtonError<PoseError>> {
     let with = |theta: f64| PoseInput { stability: input.stability.with_patch_deg(theta), ..*input };
     // θ_p at the start centre from the sharing alone: a monotone fixed point from below.
     let mut theta = patch_deg;
@@ -488,9 +489,7 @@ fn solve_with_patch_margin(
     let (mut start, mut warm) = (start_mm, warm_active.to_vec());
     let mut total = NewtonRecord::with_active_sets(POSE_ACTIVE_SETS);
     for round in 0..PATCH_ITERATIONS {
-        let limited = with(theta);
-        let mut problem = PoseProblem { input: &limited, compliance: &mut *compliance, warm_active: warm.clone(), contact_settings, profile: &mut *profile };
-        let mut solution = newton::solve(&mut problem, start, settings, control)?;
+        let mut solution = newton_run(&with(theta), start, &warm, profile)?;
         let r = &solution.record;
         total.iterations += r.iterations;
         total.line_search_cuts += r.line_search_cuts;
