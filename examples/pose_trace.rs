@@ -83,7 +83,7 @@ fn main() {
             let sh = sharing_at(pose.elevation_deg);
             let input = input_for!(pose, &sh, setup.stability);
             let p0 = if warm.is_empty() { rigid_seat(&input, start).unwrap().head_centre_mm } else { start };
-            let (e, rec) = solve_pose(&input, &mut compliance, p0, &warm, &settings, &newton, NewtonControl { cancel: None, retry: Retry::OnceFromRestart }).unwrap();
+            let (e, rec) = solve_pose(&input, &mut compliance, p0, &warm, &settings, &newton, NewtonControl { cancel: None, retry: Retry::OnceFromRestart }, &mut Default::default()).unwrap();
             println!("walk {:5.1}°: converged {} in {} it, |F| {:.0} N, angle {:.1}°", pose.elevation_deg, rec.converged, rec.iterations, e.contact_force_on_head_n.norm(), angle(frame.vector_to_glenoid(e.muscle_and_load_resultant_n())).0);
             if rec.converged {
                 start = e.head_centre_mm;
