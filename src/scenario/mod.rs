@@ -23,7 +23,7 @@ use crate::mesh::generator::{CapGeometry, MeshControls};
 use crate::sharing::settings::{EmgSettings, SharingSettings};
 use crate::scenario::muscles::resolve_muscle_units;
 use crate::solve::NewtonSettings;
-use crate::sharing::{ImplantRim, QpAlgorithm, StabilityLimit, UntrackedTreatment};
+use crate::sharing::{HertzPatch, ImplantRim, QpAlgorithm, StabilityLimit, UntrackedTreatment};
 
 pub mod kinematics;
 pub mod motion;
@@ -170,8 +170,8 @@ pub struct SharingSpec {
     pub algorithm: QpAlgorithm,
     pub emg: EmgSpec,
     /// Glenohumeral stability, every method: what, besides the muscles, keeps the head on the glenoid.
-    /// Default `{ kind = "implant", margin_deg = 5.0 }`: the implant's rim, 5° inside
-    /// ([`DEFAULT_IMPLANT_MARGIN_DEG`]).
+    /// Default `{ kind = "implant", patch_margin = true }`: the implant's rim, the Hertz patch half-angle of
+    /// the joint force inside ([`DEFAULT_STABILITY`]).
     pub stability: StabilitySpec,
     /// Model parameter (a co-contraction assumption, not data): minimum activation of every unit, in
     /// [0, 1), for every method: stress fᵢ ≥ a_min f_max,i (f_max,i from force–length at the pose), EMG
@@ -186,22 +186,21 @@ pub struct SharingSpec {
     pub stability_cone_deg: Option<toml::Value>,
 }
 
-/// Margin of the default stability limit inside the implant's rim, degrees. Measured on the default
-/// study (`scenarios/tsa_abduction.toml`, where the reasoning is written out): with margin 0 the
-/// stress method did not finish a 10° sweep in 8 minutes, with 5° it converged at 16 of 16 poses; a
-/// force at the rim angle itself needs a contact patch centred on the rim (its half-angle is about 8°
-/// at 500 N, Hertz).
-pub const DEFAULT_IMPLANT_MARGIN_DEG: f64 = 5.0;
+/// The default stability limit: the implant's rim, the joint force kept the half-angle of its Hertz contact
+/// patch inside (docs/MODEL.md §8.3; the reasoning is written out in `scenarios/tsa_abduction.toml`). It
+/// replaced a fixed 5° margin, under which a 2 kg hand load found no equilibrium from 45–50° of
+/// frontal-plane abduction on (the patch cut by the rim).
+pub const DEFAULT_STABILITY: StabilitySpec = StabilitySpec::Implant { margin_deg: 0.0, patch_margin: true };
 
 /// An empty `[sharing]` (or none) means the default study's sharing: both methods, the implant's
-/// limit 5° inside the rim, and `[sharing.emg]` as [`EmgSpec::default`].
+/// limit the Hertz patch half-angle inside the rim, and `[sharing.emg]` as [`EmgSpec::default`].
 impl Default for SharingSpec {
     fn default() -> Self {
         Self {
             methods: vec![SharingMethod::Stress, SharingMethod::Emg],
             algorithm: QpAlgorithm::NullSpace,
             emg: EmgSpec::default(),
-            stability: StabilitySpec::Implant { margin_deg: DEFAULT_IMPLANT_MARGIN_DEG },
+            stability: DEFAULT_STABILITY,
             min_activation: 0.0,
             min_activation_by_unit: BTreeMap::new(),
             stability_cone_deg: None,
@@ -210,8 +209,9 @@ impl Default for SharingSpec {
 }
 
 impl SharingSpec {
-    /// The domain settings of the study's sharing; `rim` is the implant's, for the `implant` kind.
-    pub fn settings(&self, rim: ImplantRim) -> SharingSettings {
+    /// The domain settings of the study's sharing; `rim` and `patch` are the implant's, for the `implant`
+    /// kind (`patch` used only with `patch_margin = true`).
+    pub fn settings(&self, rim: ImplantRim, patch: HertzPatch) -> SharingSettings {
         let e = &self.emg;
         let emg = EmgSettings {
             untracked: match e.untracked {
@@ -223,7 +223,9 @@ impl SharingSpec {
         let stability = match self.stability {
             StabilitySpec::None => StabilityLimit::None,
             StabilitySpec::Cone { half_angle_deg } => StabilityLimit::Cone { half_angle_deg },
-            StabilitySpec::Implant { margin_deg } => StabilityLimit::Implant { rim, margin_deg },
+            StabilitySpec::Implant { margin_deg, patch_margin } => {
+                StabilityLimit::Implant { rim, margin_deg, patch: patch_margin.then_some(patch), patch_deg: 0.0 }
+            }
             StabilitySpec::Soft { shear_area_mm2 } => StabilityLimit::Soft { shear_area_mm2 },
         };
         SharingSettings { methods: self.methods.clone(), algorithm: self.algorithm, emg, stability }
@@ -239,10 +241,14 @@ pub enum StabilitySpec {
     /// joint force's shear/compression and its angle against the angle the rim allows.
     None,
     /// The limit the implant itself sets: F within the cone of articular normals inside the elliptical
-    /// rim (`sharing::ImplantRim`), every direction `margin_deg` (default 0: the rim itself) inside.
+    /// rim (`sharing::ImplantRim`), every direction `margin_deg` (default 0: the rim itself) inside; with
+    /// `patch_margin = true` also the half-angle of the joint force's Hertz contact patch inside, so that the
+    /// whole patch stays on the articular surface (`sharing::HertzPatch`, docs/MODEL.md §8.3; default false).
     Implant {
         #[serde(default)]
         margin_deg: f64,
+        #[serde(default)]
+        patch_margin: bool,
     },
     /// A free cone: F within `half_angle_deg` (in (0, 90)) of the inward glenoid normal, on 16 inscribed
     /// facets (the convention of musculoskeletal shoulder models).
@@ -666,7 +672,7 @@ impl LoadedScenario {
                     ));
                 }
             }
-            StabilitySpec::Implant { margin_deg } => {
+            StabilitySpec::Implant { margin_deg, .. } => {
                 // the rim's smallest angle from the normal, asin(min(a, b)/R) (sharing::ImplantRim)
                 let min_rim = (im.rim_si_mm.min(im.rim_ap_mm) / 2.0 / im.glenoid_radius_mm).asin().to_degrees();
                 if !(margin_deg >= 0.0 && margin_deg < min_rim) {
@@ -748,8 +754,9 @@ impl LoadedScenario {
         let sh = &self.scenario.sharing;
         let stability = match sh.stability {
             StabilitySpec::None => "none: the muscles alone hold the head".to_string(),
-            StabilitySpec::Implant { margin_deg } => {
-                format!("implant: the joint force within the implant's rim (margin {margin_deg}°)")
+            StabilitySpec::Implant { margin_deg, patch_margin } => {
+                let patch = if patch_margin { " + the half-angle of its Hertz contact patch" } else { "" };
+                format!("implant: the joint force within the implant's rim (margin {margin_deg}°{patch})")
             }
             StabilitySpec::Cone { half_angle_deg } => {
                 format!("cone: the joint force within {half_angle_deg}° of the glenoid normal (a chosen angle, not a property of the implant)")
@@ -826,7 +833,7 @@ mod tests {
     fn an_empty_sharing_table_is_the_default_study_s_sharing() {
         let s = parse("[sharing]\n").unwrap().scenario.sharing;
         assert_eq!(s.methods, [SharingMethod::Stress, SharingMethod::Emg]);
-        assert_eq!(s.stability, StabilitySpec::Implant { margin_deg: DEFAULT_IMPLANT_MARGIN_DEG });
+        assert_eq!(s.stability, DEFAULT_STABILITY);
         assert_eq!((s.emg.file.clone(), s.emg.outside_range, s.emg.untracked), (EmgFile::Bundled, EmgOutsideRange::Hold, UntrackedMuscles::Stress));
         let defaults: BTreeMap<String, f64> = DEFAULT_EMG_MIN_ACTIVATION_BY_UNIT.iter().map(|&(n, a)| (n.to_string(), a)).collect();
         assert_eq!(s.emg.min_activation_by_unit, Some(defaults));
@@ -896,10 +903,10 @@ mod tests {
     #[test]
     fn stability_kinds_parse_and_bad_values_name_their_key() {
         for (text, want) in [
-            ("[sharing]\n", StabilitySpec::Implant { margin_deg: DEFAULT_IMPLANT_MARGIN_DEG }),
+            ("[sharing]\n", DEFAULT_STABILITY),
             ("[sharing]\nstability = { kind = \"none\" }\n", StabilitySpec::None),
-            ("[sharing]\nstability = { kind = \"implant\" }\n", StabilitySpec::Implant { margin_deg: 0.0 }),
-            ("[sharing]\nstability = { kind = \"implant\", margin_deg = 2.0 }\n", StabilitySpec::Implant { margin_deg: 2.0 }),
+            ("[sharing]\nstability = { kind = \"implant\" }\n", StabilitySpec::Implant { margin_deg: 0.0, patch_margin: false }),
+            ("[sharing]\nstability = { kind = \"implant\", margin_deg = 2.0 }\n", StabilitySpec::Implant { margin_deg: 2.0, patch_margin: false }),
             ("[sharing]\nstability = { kind = \"cone\", half_angle_deg = 20.0 }\n", StabilitySpec::Cone { half_angle_deg: 20.0 }),
         ] {
             assert_eq!(parse(text).unwrap().scenario.sharing.stability, want, "{text}");
@@ -926,7 +933,7 @@ mod tests {
         let note = s.model_parameters_note();
         assert!(note.contains("Model parameters") && note.contains("sharing.min_activation = 0.02"), "{note}");
         assert!(note.contains("sharing.min_activation_by_unit.supraspinatus = 0.1 (co-contraction assumption)"), "{note}");
-        assert!(note.contains("sharing.stability = implant: the joint force within the implant's rim (margin 5°)"), "{note}");
+        assert!(note.contains("sharing.stability = implant: the joint force within the implant's rim (margin 0° + the half-angle of its Hertz contact patch)"), "{note}");
     }
 
     #[test]
