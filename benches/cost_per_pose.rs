@@ -3,16 +3,17 @@
 //! factorised, compliance built, nothing reused), `--jobs 1`, no figures:
 //!
 //! - `default_study`: scenarios/tsa_abduction.toml (151 poses × 2 methods), the baseline;
-//! - `study_24_variants_10deg`: glenoid radius 27, 29, 31, 33 mm × version −10°, 0°, +10° ×
-//!   intact or torn supraspinatus, the stress method, elevation 0–150° in 10° steps (issue
-//!   12's target: at most 3× `default_study`);
+//! - `study_24_variants_10deg`: scenarios/study_screening_24.toml, glenoid radius 27, 29, 31,
+//!   33 mm × version −10°, 0°, +10° × intact or torn supraspinatus, the stress method, elevation
+//!   0–150° in 10° steps (issue 12's target: at most 3× `default_study`);
 //! - `half_failing`: the default scenario in the frontal plane (plane of elevation 0°) with a
 //!   19.6 N hand load, 0–120° in 10° steps, where many poses have no equilibrium (issue 8:
 //!   no pose more than ten times the median converged pose).
 //!
 //! The default study against one factorisation of its mesh is `benches/abduction.rs`.
 //! Figures to read: the ratios of each workload's time to `default_study`.
-//! Run: `cargo bench --bench cost_per_pose` (several minutes a sample on a 2-core machine).
+//! Run: `cargo bench --bench cost_per_pose` (several minutes a sample on a 2-core machine;
+//! `-- --quick` takes one sample of each workload that runs longer than 5 s).
 
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
@@ -24,22 +25,10 @@ use glenosim::study::abduction::run_abduction_study;
 
 const OUTPUT: &str = "[output]\nfigures = false\nreport = false\n";
 
-const STUDY_24: &str = r#"
-[kinematics]
-elevation_deg = { from = 0.0, to = 150.0, step = 10.0 }
-[sharing]
-methods = ["stress"]
-stability_cone_deg = 25.0
-[study]
-vary."implant.glenoid_radius_mm" = [27.0, 29.0, 31.0, 33.0]
-vary."implant.version_deg" = [-10.0, 0.0, 10.0]
-vary."muscles.remove" = [[], ["supraspinatus"]]
-"#;
-
-/// The default scenario's text with `edit` applied to its lines and the data path made absolute.
-fn default_scenario(edit: impl Fn(&str) -> String) -> String {
+/// The text of a scenario under scenarios/ with `edit` applied to its lines and the data path made absolute.
+fn scenario_text(file: &str, edit: impl Fn(&str) -> String) -> String {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("scenarios/tsa_abduction.toml")).unwrap();
+    let text = std::fs::read_to_string(root.join("scenarios").join(file)).unwrap();
     let data = root.join("data").display().to_string();
     text.lines().map(|l| edit(&l.replace("\"../data", &format!("\"{data}")))).collect::<Vec<_>>().join("\n")
 }
@@ -47,13 +36,14 @@ fn default_scenario(edit: impl Fn(&str) -> String) -> String {
 fn benches(c: &mut Criterion) {
     let root = std::env::temp_dir().join(format!("glenosim-bench-cost-{}", std::process::id()));
     std::fs::create_dir_all(&root).unwrap();
-    let default = LoadedScenario::from_str(&format!("{}\n{OUTPUT}", default_scenario(str::to_string)), &root.join("default.toml")).unwrap();
-    let failing_text = default_scenario(|l| match l {
+    let default = LoadedScenario::from_str(&format!("{}\n{OUTPUT}", scenario_text("tsa_abduction.toml", str::to_string)), &root.join("default.toml")).unwrap();
+    let failing_text = scenario_text("tsa_abduction.toml", |l| match l {
         l if l.starts_with("elevation_deg") => "elevation_deg = { from = 0.0, to = 120.0, step = 10.0 }\nplane_of_elevation_deg = 0.0\nhand_load_n = 19.6".to_string(),
         l => l.to_string(),
     });
     let failing = LoadedScenario::from_str(&format!("{failing_text}\n{OUTPUT}"), &root.join("failing.toml")).unwrap();
-    let study = LoadedScenario::from_str(&format!("{STUDY_24}{OUTPUT}"), &root.join("study_24.toml")).unwrap();
+    let study_text = scenario_text("study_screening_24.toml", str::to_string);
+    let study = LoadedScenario::from_str(&format!("{study_text}\n{OUTPUT}"), &root.join("study_24.toml")).unwrap();
     let plan = StudyPlan::new(&study).unwrap();
     assert_eq!(plan.variants.len(), 24);
     let all = plan.shard(None);

@@ -30,7 +30,9 @@
 use std::collections::HashMap;
 
 mod compliance;
+mod foundation;
 pub use compliance::{ComplianceStore, SurfaceCompliance, BLOCK_NODES};
+pub use foundation::{foundation_modulus_n_per_mm3, solve_foundation_contact};
 
 use faer::Mat;
 use faer::prelude::Solve;

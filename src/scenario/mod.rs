@@ -324,9 +324,11 @@ pub struct SolverSpec {
     pub fail_fast_margin_deg: f64,
     /// Start of each abduction pose's Newton solve, always with the last converged contact set:
     /// `previous` (the last converged pose's head centre), `rigid_seat` (the head
-    /// seated along the resultant from the sharing alone) or `auto` (`previous`, unless the
-    /// rigid seat is more than [`crate::solve::pose::LARGE_STEP_MM`] from it: then the seat).
-    /// Default `auto`.
+    /// seated along the resultant from the sharing alone), `auto` (`previous`, unless the
+    /// rigid seat is more than [`crate::solve::pose::LARGE_STEP_MM`] from it: then the seat) or
+    /// `foundation` (`auto`, moved by the step of an elastic-foundation solve of every pose made
+    /// before the sweep, whose patches' compliance is built in a phase of its own; generated
+    /// implants, else `auto`). Default `foundation`.
     pub predictor: Predictor,
 }
 
@@ -334,6 +336,7 @@ pub struct SolverSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Predictor {
+    Foundation,
     Auto,
     Previous,
     RigidSeat,
@@ -350,7 +353,7 @@ impl Default for SolverSpec {
             candidate_margin_mm: ContactSettings::default().candidate_margin_mm,
             fail_fast: true,
             fail_fast_margin_deg: crate::solve::pose::DEFAULT_RIM_MARGIN_DEG,
-            predictor: Predictor::Auto,
+            predictor: Predictor::Foundation,
         }
     }
 }

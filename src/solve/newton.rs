@@ -10,8 +10,12 @@
 //! ```
 //!
 //! (backtracking on |r| with the Armijo constant 10⁻⁴: the tangent jumps where an active
-//! set changes, and the full step may overshoot a kink). When the problem has no usable
-//! tangent (a head out of contact), the problem's fallback step is taken instead.
+//! set changes, and the full step may overshoot a kink). Once |r| already meets the force
+//! tolerance and only the increment is left to converge, r is at its round-off floor, where no
+//! decrease can be asked: a trial is then accepted when it keeps |r| within the tolerance (the
+//! full step, of size |J⁻¹r|, is itself at round-off), instead of ten halvings that cannot
+//! succeed. When the problem has no usable tangent (a head out of contact), the problem's
+//! fallback step is taken instead.
 //!
 //! It stops when
 //! - converged: |r| ≤ tol_r · scale (scale from the problem: the forces acting) AND the last
@@ -224,12 +228,14 @@ fn run<const N: usize, P: NewtonProblem<N>>(
         }
         record.iterations += 1;
         let r_norm = current.residual.norm();
+        let residual_met = |e: &Evaluation<N, P::Data>| e.residual.norm() <= settings.force_tolerance * e.residual_scale_n;
+        let only_increment_left = residual_met(&current);
         let step = newton_step(problem, &current);
         let mut alpha = 1.0;
         let mut trial;
         loop {
             trial = problem.evaluate(&(x + step * alpha), Some(&current.data)).map_err(NewtonError::Problem)?;
-            if trial.residual.norm() < (1.0 - ARMIJO * alpha) * r_norm {
+            if trial.residual.norm() < (1.0 - ARMIJO * alpha) * r_norm || (only_increment_left && residual_met(&trial)) {
                 failed_line_searches = 0;
                 break;
             }
@@ -254,9 +260,7 @@ fn run<const N: usize, P: NewtonProblem<N>>(
         current = trial;
         record.residual_history_n.push(current.residual.norm());
         record.increment_history_mm.push(increment);
-        if current.residual.norm() <= settings.force_tolerance * current.residual_scale_n
-            && increment <= settings.increment_tolerance_mm
-        {
+        if residual_met(&current) && increment <= settings.increment_tolerance_mm {
             record.converged = true;
             break;
         }

@@ -27,7 +27,7 @@ use std::time::Instant;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::contact::{solve_contact, ContactError, ContactSettings, ContactState, SurfaceCompliance};
+use crate::contact::{solve_contact, solve_foundation_contact, ContactError, ContactSettings, ContactState, SurfaceCompliance};
 use crate::geometry::frames::GlenoidFrame;
 use crate::geometry::ArmPose;
 use crate::muscle::{arm_load, evaluate_all, MuscleState, MuscleUnit};
@@ -176,6 +176,15 @@ pub fn muscle_side(input: &PoseInput, c: Vector3<f64>) -> Result<MuscleSide, Pos
     Ok(MuscleSide { muscles, external_loads, sharing, stability_active, d_active, forces_n, sharing_s })
 }
 
+/// The contact a pose's residual uses: the exact elastic contact (every reported result), or
+/// the elastic foundation of [`crate::contact::solve_foundation_contact`] (the predictor only:
+/// no compliance columns built).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ContactModel {
+    Elastic,
+    Foundation { modulus_n_per_mm3: f64 },
+}
+
 /// Evaluates the humerus at head centre `c` (scapula frame): the parts (muscles with their
 /// sharing, loads, contact from `warm_active`), then their sum.
 pub fn evaluate_pose(
@@ -185,12 +194,29 @@ pub fn evaluate_pose(
     warm_active: &[usize],
     contact_settings: &ContactSettings,
 ) -> Result<PoseEvaluation, PoseError> {
+    evaluate_pose_with(input, compliance, head_centre_mm, warm_active, contact_settings, ContactModel::Elastic)
+}
+
+/// [`evaluate_pose`] with the contact of `model`.
+fn evaluate_pose_with(
+    input: &PoseInput,
+    compliance: &mut SurfaceCompliance,
+    head_centre_mm: Vector3<f64>,
+    warm_active: &[usize],
+    contact_settings: &ContactSettings,
+    model: ContactModel,
+) -> Result<PoseEvaluation, PoseError> {
     let c = head_centre_mm;
     let MuscleSide { muscles, external_loads, sharing, stability_active, d_active, forces_n, sharing_s } = muscle_side(input, c)?;
 
     let t_contact = Instant::now();
     let c_glenoid = input.frame.point_to_glenoid(c);
-    let contact = solve_contact(compliance, c_glenoid, input.head_radius_mm, warm_active, contact_settings)?;
+    let contact = match model {
+        ContactModel::Elastic => solve_contact(compliance, c_glenoid, input.head_radius_mm, warm_active, contact_settings)?,
+        ContactModel::Foundation { modulus_n_per_mm3 } => {
+            solve_foundation_contact(compliance.surface(), c_glenoid, input.head_radius_mm, modulus_n_per_mm3)
+        }
+    };
     let (contact_force_on_head_n, k_head) = contact.force_and_stiffness_in(&input.frame.glenoid_to_scapula);
     let contact_s = t_contact.elapsed().as_secs_f64();
 
@@ -285,6 +311,10 @@ pub struct PoseProfile {
     /// their wall time, s.
     pub compliance_blocks: usize,
     pub compliance_s: f64,
+    /// Evaluations of the foundation predictor ([`foundation_predictor`]): each a sharing QP
+    /// (counted in `sharing_qps`) and a foundation contact (in `contact_s`), no compliance.
+    #[serde(default)]
+    pub predictor_evaluations: usize,
 }
 
 impl PoseProfile {
@@ -298,6 +328,7 @@ impl PoseProfile {
         self.contact_s += other.contact_s;
         self.compliance_blocks += other.compliance_blocks;
         self.compliance_s += other.compliance_s;
+        self.predictor_evaluations += other.predictor_evaluations;
     }
 
     /// "compliance … s (n blocks), contact LCPs … s (n solves), sharing QPs … s (n)": where the
@@ -318,6 +349,7 @@ struct PoseProblem<'a, 'c> {
     warm_active: Vec<usize>,
     contact_settings: &'a ContactSettings,
     profile: &'a mut PoseProfile,
+    model: ContactModel,
 }
 
 impl NewtonProblem<3> for PoseProblem<'_, '_> {
@@ -326,11 +358,15 @@ impl NewtonProblem<3> for PoseProblem<'_, '_> {
 
     fn evaluate(&mut self, c: &Vector3<f64>, previous: Option<&PoseEvaluation>) -> Result<Evaluation<3, PoseEvaluation>, PoseError> {
         let warm = previous.map_or(&self.warm_active, |e| &e.contact.active);
-        let e = evaluate_pose(self.input, self.compliance, *c, warm, self.contact_settings)?;
-        self.profile.evaluations += 1;
+        let e = evaluate_pose_with(self.input, self.compliance, *c, warm, self.contact_settings, self.model)?;
+        if self.model == ContactModel::Elastic {
+            self.profile.evaluations += 1;
+            self.profile.contact_solves += 1;
+        } else {
+            self.profile.predictor_evaluations += 1;
+        }
         self.profile.sharing_qps += 1;
         self.profile.sharing_s += e.sharing_s;
-        self.profile.contact_solves += 1;
         self.profile.contact_s += e.contact_s;
         Ok(Evaluation {
             residual: e.residual_n,
@@ -416,7 +452,14 @@ pub fn solve_pose_profiled(
     let t0 = Instant::now();
     let (blocks0, compliance_s0) = (compliance.blocks_built, compliance.solve_s);
     let outcome = {
-        let mut problem = PoseProblem { input, compliance: &mut *compliance, warm_active: warm_active.to_vec(), contact_settings, profile: &mut *profile };
+        let mut problem = PoseProblem {
+            input,
+            compliance: &mut *compliance,
+            warm_active: warm_active.to_vec(),
+            contact_settings,
+            profile: &mut *profile,
+            model: ContactModel::Elastic,
+        };
         newton::solve(&mut problem, start_mm, settings, control)
     };
     let compliance_s = compliance.solve_s - compliance_s0;
@@ -430,6 +473,43 @@ pub fn solve_pose_profiled(
         Err(NewtonError::Cancelled) => Err(PoseError::Cancelled),
         Err(NewtonError::Problem(e)) => Err(e),
     }
+}
+
+/// Tolerances of the foundation predictor's Newton run: its answer only starts the exact solve,
+/// so 1e-6 of the force scale and 1e-4 mm (well below the 0.01–1 mm by which the foundation's
+/// equilibrium differs from the elastic one) are enough.
+const PREDICTOR_FORCE_TOLERANCE: f64 = 1e-6;
+const PREDICTOR_INCREMENT_TOLERANCE_MM: f64 = 1e-4;
+
+/// The pose solved with the elastic-foundation contact (docs/MODEL.md §9, Predictor) from
+/// `start_mm`: its head centre (scapula frame) and the surface nodes it presses, or `None` if
+/// that Newton run does not converge. It builds no compliance, so wandering on the way to it
+/// costs sharing QPs only; what it spent is added to `profile` (`predictor_evaluations`).
+pub fn foundation_predictor(
+    input: &PoseInput,
+    compliance: &mut SurfaceCompliance,
+    start_mm: Vector3<f64>,
+    modulus_n_per_mm3: f64,
+    settings: &NewtonSettings,
+    cancel: Option<&std::sync::atomic::AtomicBool>,
+    profile: &mut PoseProfile,
+) -> Option<(Vector3<f64>, Vec<usize>)> {
+    let contact_settings = ContactSettings::default();
+    let mut problem = PoseProblem {
+        input,
+        compliance,
+        warm_active: Vec::new(),
+        contact_settings: &contact_settings,
+        profile,
+        model: ContactModel::Foundation { modulus_n_per_mm3 },
+    };
+    let settings = NewtonSettings {
+        max_iterations: settings.max_iterations,
+        force_tolerance: PREDICTOR_FORCE_TOLERANCE,
+        increment_tolerance_mm: PREDICTOR_INCREMENT_TOLERANCE_MM,
+    };
+    let solution = newton::solve(&mut problem, start_mm, &settings, NewtonControl { cancel, retry: newton::Retry::Never }).ok()?;
+    solution.record.converged.then(|| (solution.evaluation.data.head_centre_mm, solution.evaluation.data.contact.active))
 }
 
 /// The head seated rigidly along the resultant: c and the muscle + load resultant there.

@@ -18,7 +18,8 @@ use std::time::Instant;
 use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::contact::ContactSettings;
+use crate::contact::{foundation_modulus_n_per_mm3, ArticularSurface, ContactSettings, SurfaceCompliance};
+use crate::fe::Material;
 use crate::geometry::{ArmPose, GlenoidFrame, Kinematics, GRAVITY_M_PER_S2};
 use crate::input::emg_table::EmgTable;
 use crate::muscle::MuscleUnit;
@@ -28,10 +29,13 @@ use crate::sharing::settings::{EmgOutsideRange, SharingMethod, SharingSettings};
 use crate::sharing::{ImplantRim, SharingError, StabilityLimit};
 use crate::solve::newton::Retry;
 use crate::scenario::Predictor;
-use crate::solve::pose::{rigid_seat, rim_check, solve_pose_profiled, unsolved_record, CoContraction, PoseError, PoseInput, PoseProfile, PoseSharing, LARGE_STEP_MM};
+use crate::solve::pose::{
+    foundation_predictor, rigid_seat, rim_check, solve_pose_profiled, unsolved_record, CoContraction, PoseError, PoseInput, PoseProfile, PoseSharing,
+    LARGE_STEP_MM,
+};
 use crate::solve::{NewtonControl, NewtonRecord, NewtonSettings};
 
-use super::profile::SweepProfile;
+use super::profile::{BeforeSweep, SweepProfile};
 use super::{contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
 
 /// Fraction of body mass in the whole arm (Winter 2005; `reference/arm_inertia.csv`).
@@ -310,45 +314,47 @@ pub fn run_abduction_on(
         force_tolerance: s.solver.force_tolerance,
         increment_tolerance_mm: s.solver.increment_tolerance_mm,
     };
-    let algorithm = setup.sharing.algorithm;
     let unit_names: Vec<String> = setup.units.iter().map(|u| u.name.clone()).collect();
     let mut compliance = prepared.compliance();
     let seated = setup.frame.seated_head_centre_mm(head_radius_mm);
     let t_sweep = Instant::now();
+    // The foundation predictor (needs the layer's thickness: generated implants only) and the
+    // compliance of the patches it predicts, each a phase before the poses.
+    let modulus = (s.solver.predictor == Predictor::Foundation && loaded.mesh_path().is_none()).then(|| {
+        let material = Material { young_modulus_mpa: s.material.young_modulus_mpa, poisson_ratio: s.material.poisson_ratio };
+        foundation_modulus_n_per_mm3(&material, s.implant.thickness_mm)
+    });
+    let mut before = BeforeSweep::default();
+    let predicted = match modulus {
+        Some(k) => {
+            let t_predict = Instant::now();
+            let mut spent = PoseProfile::default();
+            let predicted = predict_sweep(loaded, setup, &mut compliance, &newton, k, control, &unit_names, &mut spent)?;
+            before.predictor_s = t_predict.elapsed().as_secs_f64();
+            before.predictor_evaluations = spent.predictor_evaluations;
+            let t_prebuild = Instant::now();
+            let blocks0 = compliance.blocks_built;
+            compliance.ensure(&pressed_with_rings(&prepared.surface, &predicted));
+            before.prebuild_s = t_prebuild.elapsed().as_secs_f64();
+            before.prebuild_blocks = compliance.blocks_built - blocks0;
+            predicted
+        }
+        None => Vec::new(),
+    };
     let mut poses = Vec::new();
     let mut emg_units = Vec::new();
-    for method in &setup.sharing.methods {
+    for (m, method) in setup.sharing.methods.iter().enumerate() {
         // The first pose starts from the seated head pressed 0.02 mm into the glenoid.
         let mut start = seated - setup.frame.normal() * 0.02;
         let mut warm: Vec<usize> = Vec::new();
-        for pose in &setup.poses {
+        // The predictor's head centre at the last converged pose.
+        let mut predicted_at_start: Option<Vector3<f64>> = None;
+        for (p, pose) in setup.poses.iter().enumerate() {
             if control.cancelled() {
                 return Err(StudyError::Cancelled);
             }
-            let sharing = match method {
-                SharingMethod::Stress => PoseSharing::Stress { algorithm },
-                SharingMethod::Emg => {
-                    let table = setup.emg.as_ref().expect("EMG table read in setup");
-                    let (lo, hi) = table.elevation_range_deg();
-                    let angle = pose.elevation_deg.clamp(lo, hi);
-                    PoseSharing::Emg { algorithm, targets: table.targets(&unit_names, angle), untracked: setup.sharing.emg.untracked }
-                }
-            };
-            // The rim check needs the rim as an ellipse on the cavity sphere: generated implants only.
-            let rim = (s.solver.fail_fast && loaded.mesh_path().is_none()).then_some((setup.rim, s.solver.fail_fast_margin_deg));
-            let input = PoseInput {
-                units: &setup.units,
-                pose,
-                frame: &setup.frame,
-                head_radius_mm,
-                glenoid_radius_mm: s.implant.glenoid_radius_mm,
-                arm_mass_kg: setup.kinematics.arm_mass_kg,
-                hand_load_n: setup.kinematics.hand_load_n,
-                sharing: &sharing,
-                stability: setup.stability,
-                co_contraction: if *method == SharingMethod::Emg { &setup.co_contraction_emg } else { &setup.co_contraction },
-                rim_check: rim,
-            };
+            let sharing = pose_sharing(setup, *method, pose, &unit_names);
+            let input = pose_input(loaded, setup, *method, pose, &sharing);
             let t_pose = Instant::now();
             let mut profile = PoseProfile::default();
             // The head seated rigidly along the resultant (sharing only): the start of a pose
@@ -356,7 +362,7 @@ pub fn run_abduction_on(
             // and where the rim check looks. A sharing that fails here is left to the solve.
             let needs_seat = warm.is_empty()
                 || input.rim_check.is_some()
-                || matches!(s.solver.predictor, Predictor::RigidSeat | Predictor::Auto);
+                || matches!(s.solver.predictor, Predictor::RigidSeat | Predictor::Auto | Predictor::Foundation);
             let seat = if needs_seat { rigid_seat(&input, start).ok() } else { None };
             let mut pose_start = start;
             if let Some(seat) = &seat {
@@ -368,9 +374,23 @@ pub fn run_abduction_on(
                 let large_step = (seat.head_centre_mm - start).norm() > LARGE_STEP_MM;
                 if warm.is_empty()
                     || s.solver.predictor == Predictor::RigidSeat
-                    || (s.solver.predictor == Predictor::Auto && large_step)
+                    || (matches!(s.solver.predictor, Predictor::Auto | Predictor::Foundation) && large_step)
                 {
                     pose_start = seat.head_centre_mm;
+                }
+            }
+            // The foundation's answer at this pose: its step since the last converged pose moves
+            // that pose's centre (the two models' offset is nearly the same at neighbouring
+            // poses), or, without a converged neighbour, it is the start, with the nodes it presses.
+            let mut pose_warm = warm.clone();
+            let prediction = predicted.get(m).and_then(|poses| poses[p].as_ref());
+            if let Some((c_predicted, pressed)) = prediction {
+                match predicted_at_start {
+                    Some(c_before) if !warm.is_empty() => pose_start = start + (c_predicted - c_before),
+                    _ => {
+                        pose_start = *c_predicted;
+                        pose_warm = pressed.clone();
+                    }
                 }
             }
             let check = match (&seat, &input.rim_check) {
@@ -389,7 +409,7 @@ pub fn run_abduction_on(
             }
             let solve_control = NewtonControl { cancel: control.cancel, retry: Retry::OnceFromRestart };
             let outcome =
-                solve_pose_profiled(&input, &mut compliance, pose_start, &warm, &contact_settings, &newton, solve_control, &mut profile);
+                solve_pose_profiled(&input, &mut compliance, pose_start, &pose_warm, &contact_settings, &newton, solve_control, &mut profile);
             profile.wall_s = t_pose.elapsed().as_secs_f64();
             if matches!(outcome, Err(PoseError::Cancelled)) {
                 return Err(StudyError::Cancelled);
@@ -400,6 +420,7 @@ pub fn run_abduction_on(
                     if record.converged {
                         start = eval.head_centre_mm;
                         warm = eval.contact.active.clone();
+                        predicted_at_start = prediction.map(|(c, _)| *c);
                     }
                     let contact = contact_summary(&prepared.surface, &eval.contact);
                     let node_force = super::node_forces(&prepared.surface, &eval.contact);
@@ -492,7 +513,7 @@ pub fn run_abduction_on(
     times.compliance_s = compliance.solve_s;
     times.newton_s = sweep_s - compliance.solve_s;
     let compliance_solves = compliance.solves;
-    let profile = SweepProfile::new(&poses, &prepared.times, sweep_s);
+    let profile = SweepProfile::new(&poses, &prepared.times, sweep_s, &before);
     Ok(AbductionResult {
         poses,
         methods: setup.sharing.methods.iter().map(|m| m.name()).collect(),
@@ -507,6 +528,113 @@ pub fn run_abduction_on(
         total_s: t_start.elapsed().as_secs_f64() + prepared.times.mesh_s + prepared.times.assembly_s + prepared.times.factorisation_s,
         profile,
     })
+}
+
+/// The sharing of `method` at `pose` (the EMG targets at its elevation, held at the table's ends).
+fn pose_sharing(setup: &AbductionSetup, method: SharingMethod, pose: &ArmPose, unit_names: &[String]) -> PoseSharing {
+    let algorithm = setup.sharing.algorithm;
+    match method {
+        SharingMethod::Stress => PoseSharing::Stress { algorithm },
+        SharingMethod::Emg => {
+            let table = setup.emg.as_ref().expect("EMG table read in setup");
+            let (lo, hi) = table.elevation_range_deg();
+            let angle = pose.elevation_deg.clamp(lo, hi);
+            PoseSharing::Emg { algorithm, targets: table.targets(unit_names, angle), untracked: setup.sharing.emg.untracked }
+        }
+    }
+}
+
+/// Everything fixed at one pose of one method.
+fn pose_input<'a>(
+    loaded: &'a LoadedScenario,
+    setup: &'a AbductionSetup,
+    method: SharingMethod,
+    pose: &'a ArmPose,
+    sharing: &'a PoseSharing,
+) -> PoseInput<'a> {
+    let s = &loaded.scenario;
+    // The rim check needs the rim as an ellipse on the cavity sphere: generated implants only.
+    let rim = (s.solver.fail_fast && loaded.mesh_path().is_none()).then_some((setup.rim, s.solver.fail_fast_margin_deg));
+    PoseInput {
+        units: &setup.units,
+        pose,
+        frame: &setup.frame,
+        head_radius_mm: s.implant.head_radius_mm,
+        glenoid_radius_mm: s.implant.glenoid_radius_mm,
+        arm_mass_kg: setup.kinematics.arm_mass_kg,
+        hand_load_n: setup.kinematics.hand_load_n,
+        sharing,
+        stability: setup.stability,
+        co_contraction: if method == SharingMethod::Emg { &setup.co_contraction_emg } else { &setup.co_contraction },
+        rim_check: rim,
+    }
+}
+
+/// The foundation predictor's pass over the sweep, before any exact solve: per method and
+/// pose, the foundation's head centre (scapula frame) and the surface nodes it presses, or
+/// `None` where it did not converge or the rim check stops the pose. Each pose starts from the
+/// last predicted one, or from the rigid seat when that is farther than [`LARGE_STEP_MM`] (the
+/// `auto` rule); what it spent is added to `spent`.
+#[allow(clippy::too_many_arguments)]
+fn predict_sweep(
+    loaded: &LoadedScenario,
+    setup: &AbductionSetup,
+    compliance: &mut SurfaceCompliance,
+    newton: &NewtonSettings,
+    modulus_n_per_mm3: f64,
+    control: SweepControl,
+    unit_names: &[String],
+    spent: &mut PoseProfile,
+) -> Result<Vec<Vec<Option<(Vector3<f64>, Vec<usize>)>>>, StudyError> {
+    let seated = setup.frame.seated_head_centre_mm(loaded.scenario.implant.head_radius_mm) - setup.frame.normal() * 0.02;
+    let mut out = Vec::new();
+    for method in &setup.sharing.methods {
+        let mut last: Option<Vector3<f64>> = None;
+        let mut per_pose = Vec::new();
+        for pose in &setup.poses {
+            if control.cancelled() {
+                return Err(StudyError::Cancelled);
+            }
+            let sharing = pose_sharing(setup, *method, pose, unit_names);
+            let input = pose_input(loaded, setup, *method, pose, &sharing);
+            let from = last.unwrap_or(seated);
+            let Ok(seat) = rigid_seat(&input, from) else {
+                per_pose.push(None);
+                continue;
+            };
+            spent.sharing_qps += seat.sharing_qps;
+            spent.sharing_s += seat.sharing_s;
+            if input.rim_check.is_some_and(|(rim, margin_deg)| rim_check(&input, &seat, &rim, margin_deg).beyond_rim()) {
+                per_pose.push(None);
+                continue;
+            }
+            let start = match last {
+                Some(c) if (seat.head_centre_mm - c).norm() <= LARGE_STEP_MM => c,
+                _ => seat.head_centre_mm,
+            };
+            let prediction = foundation_predictor(&input, compliance, start, modulus_n_per_mm3, newton, control.cancel, spent);
+            if let Some((c, _)) = &prediction {
+                last = Some(*c);
+            }
+            per_pose.push(prediction);
+        }
+        out.push(per_pose);
+    }
+    Ok(out)
+}
+
+/// Every surface node some prediction presses, with its 1-ring (where the exact patch, a
+/// little wider or narrower than the foundation's, reaches), sorted and without repeats.
+fn pressed_with_rings(surface: &ArticularSurface, predicted: &[Vec<Option<(Vector3<f64>, Vec<usize>)>>]) -> Vec<usize> {
+    let mut nodes: Vec<usize> = predicted
+        .iter()
+        .flatten()
+        .flatten()
+        .flat_map(|(_, pressed)| pressed.iter().flat_map(|&j| std::iter::once(j).chain(surface.neighbours[j].iter().copied())))
+        .collect();
+    nodes.sort_unstable();
+    nodes.dedup();
+    nodes
 }
 
 /// A pose without a solution: its status and message, no forces.

@@ -25,6 +25,19 @@ pub struct SweepProfile {
     pub converged: usize,
     /// Poses stopped by the rim check before any Newton iteration.
     pub beyond_rim: usize,
+    /// The foundation predictor's pass over every pose before the sweep (docs/MODEL.md §9,
+    /// Predictor): its wall time, s, and evaluations (each a sharing QP and a foundation contact,
+    /// no compliance).
+    #[serde(default)]
+    pub predictor_s: f64,
+    #[serde(default)]
+    pub predictor_evaluations: usize,
+    /// Compliance built before the sweep for the surface nodes the predicted patches press
+    /// (and their 1-rings), s and blocks: a phase of its own, in no pose's time.
+    #[serde(default)]
+    pub prebuild_s: f64,
+    #[serde(default)]
+    pub prebuild_blocks: usize,
     /// Sum over poses of each phase (see [`PoseProfile`]).
     pub totals: PoseProfile,
     /// Newton iterations and line-search halvings over all poses.
@@ -43,8 +56,9 @@ pub struct SweepProfile {
 }
 
 impl SweepProfile {
-    /// The profile of `poses`, solved in `sweep_s` on an implant prepared in `times`.
-    pub fn new(poses: &[PoseResult], times: &PhaseTimes, sweep_s: f64) -> Self {
+    /// The profile of `poses`, solved in `sweep_s` on an implant prepared in `times`, after the
+    /// predictor pass and the compliance prebuild of `before`.
+    pub fn new(poses: &[PoseResult], times: &PhaseTimes, sweep_s: f64, before: &BeforeSweep) -> Self {
         let mut totals = PoseProfile::default();
         for p in poses {
             totals.add(&p.profile);
@@ -58,6 +72,10 @@ impl SweepProfile {
             assembly_s: times.assembly_s,
             factorisation_s: times.factorisation_s,
             sweep_s,
+            predictor_s: before.predictor_s,
+            predictor_evaluations: before.predictor_evaluations,
+            prebuild_s: before.prebuild_s,
+            prebuild_blocks: before.prebuild_blocks,
             poses: poses.len(),
             converged: converged_s.len(),
             beyond_rim: poses.iter().filter(|p| p.status == PoseStatus::BeyondRim).count(),
@@ -65,7 +83,7 @@ impl SweepProfile {
             newton_iterations: poses.iter().map(|p| p.record.iterations).sum(),
             line_search_cuts: poses.iter().map(|p| p.record.line_search_cuts).sum(),
             restarted: poses.iter().filter(|p| p.record.restarted).count(),
-            other_s: sweep_s - totals.sharing_s - totals.contact_s - totals.compliance_s,
+            other_s: sweep_s - totals.sharing_s - totals.contact_s - totals.compliance_s - before.predictor_s - before.prebuild_s,
             median_converged_pose_s: median(&converged_s),
             max_converged_pose_s: converged_s.last().copied().unwrap_or(f64::NAN),
             max_pose_s: slowest.map_or(f64::NAN, |p| p.profile.wall_s),
@@ -78,9 +96,13 @@ impl SweepProfile {
     /// A one-line summary of where the time went (report, command line).
     pub fn describe(&self) -> String {
         format!(
-            "sweep {:.1} s over {} poses: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; median converged pose {:.0} ms, slowest {:.0} ms ({}); factorisation {:.1} s",
+            "sweep {:.1} s over {} poses: predictor {:.1} s ({} evaluations), compliance prebuild {:.1} s ({} blocks), poses: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; median converged pose {:.0} ms, slowest {:.0} ms ({}); factorisation {:.1} s",
             self.sweep_s,
             self.poses,
+            self.predictor_s,
+            self.predictor_evaluations,
+            self.prebuild_s,
+            self.prebuild_blocks,
             self.totals.describe_phases(),
             self.other_s,
             self.newton_iterations,
@@ -91,6 +113,16 @@ impl SweepProfile {
             self.factorisation_s
         )
     }
+}
+
+/// What a sweep spent before its poses: the foundation predictor's pass and the compliance
+/// built for the patches it predicts.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BeforeSweep {
+    pub predictor_s: f64,
+    pub predictor_evaluations: usize,
+    pub prebuild_s: f64,
+    pub prebuild_blocks: usize,
 }
 
 /// The middle value of sorted `v` (mean of the two middle ones), NaN if empty.
@@ -114,6 +146,12 @@ pub struct StudyProfile {
     pub beyond_rim: usize,
     /// Σ sweep_s and its phases over the variants, s.
     pub sweep_s: f64,
+    #[serde(default)]
+    pub predictor_s: f64,
+    #[serde(default)]
+    pub prebuild_s: f64,
+    #[serde(default)]
+    pub prebuild_blocks: usize,
     pub totals: PoseProfile,
     pub other_s: f64,
     pub newton_iterations: usize,
@@ -134,6 +172,9 @@ impl StudyProfile {
             s.converged += p.converged;
             s.beyond_rim += p.beyond_rim;
             s.sweep_s += p.sweep_s;
+            s.predictor_s += p.predictor_s;
+            s.prebuild_s += p.prebuild_s;
+            s.prebuild_blocks += p.prebuild_blocks;
             s.other_s += p.other_s;
             s.newton_iterations += p.newton_iterations;
             s.line_search_cuts += p.line_search_cuts;
@@ -152,12 +193,15 @@ impl StudyProfile {
     /// A one-line summary (study report).
     pub fn describe(&self) -> String {
         format!(
-            "{} variants, {} poses ({} converged, {} beyond the rim), sweeps {:.1} s in all: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; slowest variant {}; slowest pose {}",
+            "{} variants, {} poses ({} converged, {} beyond the rim), sweeps {:.1} s in all: predictor {:.1} s, compliance prebuild {:.1} s ({} blocks), poses: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; slowest variant {}; slowest pose {}",
             self.variants,
             self.poses,
             self.converged,
             self.beyond_rim,
             self.sweep_s,
+            self.predictor_s,
+            self.prebuild_s,
+            self.prebuild_blocks,
             self.totals.describe_phases(),
             self.other_s,
             self.newton_iterations,

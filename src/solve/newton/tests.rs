@@ -191,3 +191,32 @@ fn kinked_problem_finds_its_active_set_and_converges() {
     let json = serde_json::to_value(rec).unwrap();
     assert_eq!(json["support_active_set_changes"], rec.changes_of("support_active_set_changes"));
 }
+
+/// r(x) = x − 1, except within 10⁻¹⁰ of the root, where it stays at a floor of 10⁻¹¹ (a
+/// residual at its round-off floor: no step can reduce it). The tolerance 10⁻⁹ · scale 1 is met
+/// there, so the driver must accept the last, tiny Newton step and stop, not halve it.
+struct RoundOffFloor;
+
+impl NewtonProblem<1> for RoundOffFloor {
+    type Data = ();
+    type Error = std::convert::Infallible;
+    fn evaluate(&mut self, x: &Vector1<f64>, _: Option<&()>) -> Result<Evaluation<1, ()>, Self::Error> {
+        let d = x[0] - 1.0;
+        let r = if d.abs() < 1e-10 { 1e-11 } else { d };
+        Ok(Evaluation { residual: Vector1::new(r), tangent: Some(SMatrix::identity()), residual_scale_n: 1.0, data: () })
+    }
+    fn fallback_step(&self, at: &Evaluation<1, ()>) -> Vector1<f64> {
+        -at.residual
+    }
+}
+
+#[test]
+fn a_residual_at_its_floor_within_tolerance_takes_the_full_step_without_halvings() {
+    let s = solve(&mut RoundOffFloor, Vector1::new(1.5), &NewtonSettings::default(), NewtonControl::default()).unwrap();
+    let rec = &s.record;
+    // Step 1 lands on x = 1 (r = 1e-11, within tolerance, increment 0.5); step 2 moves by 1e-11
+    // at the same residual and meets the increment tolerance.
+    assert!(rec.converged, "{rec:?}");
+    assert_eq!(rec.iterations, 2, "{rec:?}");
+    assert_eq!(rec.line_search_cuts, 0, "{rec:?}");
+}
