@@ -50,10 +50,13 @@ fn benches(c: &mut Criterion) {
     let cancel = AtomicBool::new(false);
     let (on_pose, on_variant) = (|| {}, |_: &glenosim::study::records::VariantRecord, _: bool| {});
 
+    // One thread for every workload, as the study's `jobs: 1` (compliance blocks are built on
+    // the pool a run is given).
+    let one_thread = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let mut group = c.benchmark_group("cost_per_pose");
     group.sample_size(10);
-    group.bench_function("default_study", |b| b.iter(|| run_abduction_study(&default, Default::default()).unwrap()));
-    group.bench_function("half_failing", |b| b.iter(|| run_abduction_study(&failing, Default::default()).unwrap()));
+    group.bench_function("default_study", |b| b.iter(|| one_thread.install(|| run_abduction_study(&default, Default::default()).unwrap())));
+    group.bench_function("half_failing", |b| b.iter(|| one_thread.install(|| run_abduction_study(&failing, Default::default()).unwrap())));
     let mut sample = 0;
     group.bench_function("study_24_variants_10deg", |b| {
         b.iter_batched(

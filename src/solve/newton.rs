@@ -19,7 +19,9 @@
 //!
 //! It stops when
 //! - converged: |r| ≤ tol_r · scale (scale from the problem: the forces acting) AND the last
-//!   increment |αΔx| ≤ tol_x;
+//!   increment |αΔx| ≤ tol_x, or the Newton increment |J⁻¹r| the state would take next ≤ tol_x
+//!   (the same test one evaluation earlier: the state is then kept, within tol_x of the one
+//!   the step would reach);
 //! - the line search failed twice in a row (α below 10⁻³ without a decrease): no root near;
 //!   the second failed trial is not accepted;
 //! - stagnation: after more than 8 residuals, the last is above half the one five iterations
@@ -226,11 +228,15 @@ fn run<const N: usize, P: NewtonProblem<N>>(
         if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
             return Err(NewtonError::Cancelled);
         }
-        record.iterations += 1;
         let r_norm = current.residual.norm();
         let residual_met = |e: &Evaluation<N, P::Data>| e.residual.norm() <= settings.force_tolerance * e.residual_scale_n;
         let only_increment_left = residual_met(&current);
         let step = newton_step(problem, &current);
+        if only_increment_left && current.tangent.is_some() && step.norm() <= settings.increment_tolerance_mm {
+            record.converged = true;
+            break;
+        }
+        record.iterations += 1;
         let mut alpha = 1.0;
         let mut trial;
         loop {

@@ -123,10 +123,10 @@ fn unconverged_run_is_retried_once_from_the_restart() {
     let s = solve(&mut p, Vector1::new(0.5), &NewtonSettings::default(), control).unwrap();
     assert!(s.record.converged && s.record.restarted, "{:?}", s.record);
     assert!((s.state[0] - 12.0).abs() < 1e-12);
-    // The retry's own history: a linear residual is solved by the first step, and the second
-    // (of length 0) meets the increment test.
-    assert_eq!(s.record.iterations, 2);
-    assert_eq!(s.record.increment_history_mm[1], 0.0);
+    // The retry's own history: a linear residual is solved by the first step, and the Newton
+    // increment there (of length 0) meets the increment test without another evaluation.
+    assert_eq!(s.record.iterations, 1);
+    assert_eq!(s.record.increment_history_mm.len(), 1);
 }
 
 #[test]
@@ -194,7 +194,7 @@ fn kinked_problem_finds_its_active_set_and_converges() {
 
 /// r(x) = x − 1, except within 10⁻¹⁰ of the root, where it stays at a floor of 10⁻¹¹ (a
 /// residual at its round-off floor: no step can reduce it). The tolerance 10⁻⁹ · scale 1 is met
-/// there, so the driver must accept the last, tiny Newton step and stop, not halve it.
+/// there, so the driver must stop on the tiny Newton increment, not halve it.
 struct RoundOffFloor;
 
 impl NewtonProblem<1> for RoundOffFloor {
@@ -211,12 +211,12 @@ impl NewtonProblem<1> for RoundOffFloor {
 }
 
 #[test]
-fn a_residual_at_its_floor_within_tolerance_takes_the_full_step_without_halvings() {
+fn a_residual_at_its_floor_within_tolerance_stops_on_the_newton_increment_without_halvings() {
     let s = solve(&mut RoundOffFloor, Vector1::new(1.5), &NewtonSettings::default(), NewtonControl::default()).unwrap();
     let rec = &s.record;
-    // Step 1 lands on x = 1 (r = 1e-11, within tolerance, increment 0.5); step 2 moves by 1e-11
-    // at the same residual and meets the increment tolerance.
+    // Step 1 lands on x = 1 (r = 1e-11, within tolerance, increment 0.5); the Newton increment
+    // there, 1e-11, meets the increment tolerance: converged without a halving.
     assert!(rec.converged, "{rec:?}");
-    assert_eq!(rec.iterations, 2, "{rec:?}");
+    assert_eq!(rec.iterations, 1, "{rec:?}");
     assert_eq!(rec.line_search_cuts, 0, "{rec:?}");
 }
