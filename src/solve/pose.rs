@@ -483,7 +483,7 @@ const PREDICTOR_INCREMENT_TOLERANCE_MM: f64 = 1e-4;
 
 /// The pose solved with the elastic-foundation contact (docs/MODEL.md §9, Predictor) from
 /// `start_mm`: its head centre (scapula frame) and the surface nodes it presses, or `None` if
-/// that Newton run does not converge. It builds no compliance, so wandering on the way to it
+/// that Newton run does not converge, also on its retry from the rigid seat. It builds no compliance, so wandering on the way to it
 /// costs sharing QPs only; what it spent is added to `profile` (`predictor_evaluations`).
 pub fn foundation_predictor(
     input: &PoseInput,
@@ -508,7 +508,8 @@ pub fn foundation_predictor(
         force_tolerance: PREDICTOR_FORCE_TOLERANCE,
         increment_tolerance_mm: PREDICTOR_INCREMENT_TOLERANCE_MM,
     };
-    let solution = newton::solve(&mut problem, start_mm, &settings, NewtonControl { cancel, retry: newton::Retry::Never }).ok()?;
+    // Retried once from the rigid seat, as the exact solve is: foundation evaluations are cheap.
+    let solution = newton::solve(&mut problem, start_mm, &settings, NewtonControl { cancel, retry: newton::Retry::OnceFromRestart }).ok()?;
     solution.record.converged.then(|| (solution.evaluation.data.head_centre_mm, solution.evaluation.data.contact.active))
 }
 
