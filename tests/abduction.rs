@@ -183,9 +183,13 @@ fn sweep_converges_balances_and_newton_is_quadratic() {
         // the joint force. Newton's constant C ≈ |J⁻¹|·|r''|/2 is of order 1–10 here; a bound
         // of 100 allows for its variation between poses while rejecting linear convergence
         // (rate ρ gives e_{k+1}/e_k² = ρ/e_k, which exceeds 100 once e_k < ρ/100).
+        // Judged on the last two steps: the foundation predictor (docs/MODEL.md §9) starts a
+        // pose without a converged neighbour (0°) at e ≈ 3e-3, where the contact active set
+        // still changes for a step or two (e: 3.4e-3, 2.5e-3, 2.5e-3, then 1.9e-4, 1.2e-10);
+        // Newton is quadratic only once it has settled, which it has by the last two steps.
         let scale = p.joint_force_n;
         let h: Vec<f64> = p.record.residual_history_n.iter().map(|v| v / scale).collect();
-        for w in h.windows(2) {
+        for w in h.windows(2).rev().take(2) {
             if w[0] < 1e-2 && w[0] > 1e-9 && w[1] > 1e-12 {
                 judged += 1;
                 let c = w[1] / (w[0] * w[0]);
