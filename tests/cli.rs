@@ -100,7 +100,7 @@ fn check_prints_every_default() {
         "file = \"bundled: emg_abduction_deltoid_infraspinatus_seth2019.csv\"",
         "outside_range = \"hold\"",
         "teres_minor = 0.2",
-        "kind = \"implant\"\nmargin_deg = 5.0",
+        "kind = \"implant\"\nmargin_deg = 0.0\npatch_margin = true",
         "#   sharing.emg.file = bundled: emg_abduction_deltoid_infraspinatus_seth2019.csv",
     ] {
         assert!(stdout.contains(key), "check output lacks `{key}`:\n{stdout}");

@@ -26,7 +26,7 @@ use crate::muscle::MuscleUnit;
 use crate::scenario::muscles::muscle_units;
 use crate::scenario::{EmgFile, LoadedScenario, BUNDLED_EMG_CSV};
 use crate::sharing::settings::{EmgOutsideRange, SharingMethod, SharingSettings};
-use crate::sharing::{ImplantRim, SharingError, StabilityLimit};
+use crate::sharing::{HertzPatch, ImplantRim, SharingError, StabilityLimit};
 use crate::solve::newton::Retry;
 use crate::scenario::Predictor;
 use crate::solve::pose::{
@@ -200,7 +200,8 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     let frame = GlenoidFrame::new(s.implant.version_deg, s.implant.inclination_deg)
         .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let rim = ImplantRim { glenoid_radius_mm: s.implant.glenoid_radius_mm, rim_si_mm: s.implant.rim_si_mm, rim_ap_mm: s.implant.rim_ap_mm };
-    let sharing = s.sharing.settings(rim);
+    let patch = HertzPatch::new(s.implant.head_radius_mm, s.implant.glenoid_radius_mm, s.material.young_modulus_mpa, s.material.poisson_ratio);
+    let sharing = s.sharing.settings(rim, patch);
     let emg = match sharing.methods.contains(&SharingMethod::Emg) {
         true => {
             // A column of a unit the scenario removes (`[muscles] remove`, a cuff tear) is read and
@@ -260,12 +261,12 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
 
 /// The joint force's angle from the inward normal and the angle the glenoid allows in its direction
 /// (degrees; see [`PoseResult::allowed_angle_deg`]); `force_glenoid_n` in glenoid axes.
-fn angle_against_limit(setup: &AbductionSetup, force_glenoid_n: Vector3<f64>) -> (f64, f64) {
+fn angle_against_limit(setup: &AbductionSetup, force_glenoid_n: Vector3<f64>, rim_margin_deg: f64) -> (f64, f64) {
     let (angle, rim_deg) = setup.rim.angle_and_rim_deg(force_glenoid_n.into());
     let allowed = match setup.stability {
         StabilityLimit::None => rim_deg,
         StabilityLimit::Cone { half_angle_deg } => half_angle_deg,
-        StabilityLimit::Implant { margin_deg, .. } => rim_deg - margin_deg,
+        StabilityLimit::Implant { .. } => rim_deg - rim_margin_deg,
         StabilityLimit::Soft { .. } => rim_deg,
     };
     (angle, allowed)
@@ -353,6 +354,8 @@ pub fn run_abduction_on(
         // The first pose starts from the seated head pressed 0.02 mm into the glenoid.
         let mut start = seated - setup.frame.normal() * 0.02;
         let mut warm: Vec<usize> = Vec::new();
+        // The patch-aware rim limit's θ_p of the last converged pose: where the next pose's fixed point starts.
+        let mut patch_deg = 0.0;
         // The predictor's head centre at the last converged pose.
         let mut predicted_at_start: Option<Vector3<f64>> = None;
         for (p, pose) in setup.poses.iter().enumerate() {
@@ -360,7 +363,7 @@ pub fn run_abduction_on(
                 return Err(StudyError::Cancelled);
             }
             let sharing = pose_sharing(setup, *method, pose, &unit_names);
-            let input = pose_input(loaded, setup, *method, pose, &sharing);
+            let input = pose_input(loaded, setup, *method, pose, &sharing, setup.stability.with_patch_deg(patch_deg));
             let t_pose = Instant::now();
             let mut profile = PoseProfile::default();
             // The head seated rigidly along the resultant (sharing only): the start of a pose
@@ -427,6 +430,7 @@ pub fn run_abduction_on(
                         start = eval.head_centre_mm;
                         warm = eval.contact.active.clone();
                         predicted_at_start = prediction.map(|(c, _)| *c);
+                        patch_deg = setup.stability.patch_deg_at(eval.contact_force_on_head_n.norm());
                     }
                     let contact = contact_summary(&prepared.surface, &eval.contact);
                     let node_force = super::node_forces(&prepared.surface, &eval.contact);
@@ -434,7 +438,7 @@ pub fn run_abduction_on(
                     // What the glenoid is asked to hold: the muscle + load resultant in the glenoid
                     // frame, its angle from the inward normal against the angle the glenoid allows.
                     let g = setup.frame.vector_to_glenoid(eval.muscle_and_load_resultant_n());
-                    let (joint_force_angle_deg, allowed_angle_deg) = angle_against_limit(setup, g);
+                    let (joint_force_angle_deg, allowed_angle_deg) = angle_against_limit(setup, g, eval.rim_margin_deg);
                     let message = (!record.converged).then(|| {
                         // Shear over compression: beyond the cavity's conformity the head has no
                         // equilibrium (it would dislocate).
@@ -557,6 +561,7 @@ fn pose_input<'a>(
     method: SharingMethod,
     pose: &'a ArmPose,
     sharing: &'a PoseSharing,
+    stability: StabilityLimit,
 ) -> PoseInput<'a> {
     let s = &loaded.scenario;
     // The rim check needs the rim as an ellipse on the cavity sphere: generated implants only.
@@ -570,7 +575,7 @@ fn pose_input<'a>(
         arm_mass_kg: setup.kinematics.arm_mass_kg,
         hand_load_n: setup.kinematics.hand_load_n,
         sharing,
-        stability: setup.stability,
+        stability,
         co_contraction: if method == SharingMethod::Emg { &setup.co_contraction_emg } else { &setup.co_contraction },
         rim_check: rim,
     }
@@ -602,7 +607,8 @@ fn predict_sweep(
                 return Err(StudyError::Cancelled);
             }
             let sharing = pose_sharing(setup, *method, pose, unit_names);
-            let input = pose_input(loaded, setup, *method, pose, &sharing);
+            // The rim limit's patch margin at θ_p = 0: a start only, the exact solve finds θ_p.
+            let input = pose_input(loaded, setup, *method, pose, &sharing, setup.stability.with_patch_deg(0.0));
             let from = last.unwrap_or(seated);
             let Ok(seat) = rigid_seat(&input, from) else {
                 per_pose.push(None);
