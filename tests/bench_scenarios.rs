@@ -1,6 +1,7 @@
 //! The scenarios the benchmarks run parse and plan: a bench only unwraps them when it is run
 //! (minutes a sample), so a key renamed in the schema would otherwise go unnoticed. Each raw
-//! string `r#"…"#` of `benches/*.rs` that holds a TOML table is read as the bench reads it.
+//! string `r#"…"#` of `benches/*.rs` that holds a TOML table is read as the bench reads it, and
+//! so is each file of `scenarios/` a bench names (a string literal `"<name>.toml"`).
 
 mod common;
 
@@ -26,7 +27,20 @@ fn every_bench_scenario_parses_and_its_study_plans() {
             }
             checked += 1;
         }
+        // Every `"<name>.toml"` literal naming a file of scenarios/.
+        for name in source.split('"').filter(|t| t.ends_with(".toml") && !t.contains(char::is_whitespace)) {
+            let file = common::repo_path("scenarios").join(name.trim_start_matches("scenarios/"));
+            if !file.is_file() {
+                continue;
+            }
+            let loaded = LoadedScenario::from_file(&file).unwrap_or_else(|e| panic!("{} ({name}): {e}", path.display()));
+            if loaded.scenario.study.is_some() {
+                StudyPlan::new(&loaded).unwrap_or_else(|e| panic!("{} ({name}): {e}", path.display()));
+            }
+            checked += 1;
+        }
     }
-    // benches/cost_per_pose.rs (STUDY_24) and benches/study.rs (STUDY)
-    assert!(checked >= 2, "{checked} bench scenarios found");
+    // benches/study.rs (STUDY), benches/cost_per_pose.rs (tsa_abduction.toml,
+    // study_screening_24.toml), benches/abduction.rs (scenarios/tsa_abduction.toml)
+    assert!(checked >= 3, "{checked} bench scenarios found");
 }
