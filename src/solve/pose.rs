@@ -448,12 +448,7 @@ pub fn solve_pose(
             PoseProblem { input, compliance: &mut *compliance, warm_active: warm.to_vec(), contact_settings, profile, model: ContactModel::Elastic };
         newton::solve(&mut problem, start, settings, control)
     };
-    let outcome = match input.stability {
-        StabilityLimit::Implant { patch: Some(patch), patch_deg, .. } => {
-            solve_with_patch_margin(input, &patch, patch_deg, start_mm, warm_active, profile, &mut newton_run)
-        }
-        _ => newton_run(input, start_mm, warm_active, profile),
-    };
+    let outcome = solve_under_stability(input, start_mm, warm_active, profile, &mut newton_run);
     let compliance_s = compliance.solve_s - compliance_s0;
     profile.compliance_blocks += compliance.blocks_built - blocks0;
     profile.compliance_s += compliance_s;
@@ -487,22 +482,46 @@ pub fn foundation_predictor(
     profile: &mut PoseProfile,
 ) -> Option<(Vector3<f64>, Vec<usize>)> {
     let contact_settings = ContactSettings::default();
-    let mut problem = PoseProblem {
-        input,
-        compliance,
-        warm_active: Vec::new(),
-        contact_settings: &contact_settings,
-        profile,
-        model: ContactModel::Foundation { modulus_n_per_mm3 },
-    };
     let settings = NewtonSettings {
         max_iterations: settings.max_iterations,
         force_tolerance: PREDICTOR_FORCE_TOLERANCE,
         increment_tolerance_mm: PREDICTOR_INCREMENT_TOLERANCE_MM,
     };
     // Retried once from the rigid seat, as the exact solve is: foundation evaluations are cheap.
-    let solution = newton::solve(&mut problem, start_mm, &settings, NewtonControl { cancel, retry: newton::Retry::OnceFromRestart }).ok()?;
+    let control = NewtonControl { cancel, retry: newton::Retry::OnceFromRestart };
+    let mut newton_run = |input: &PoseInput, start: Vector3<f64>, warm: &[usize], profile: &mut PoseProfile| {
+        let mut problem = PoseProblem {
+            input,
+            compliance: &mut *compliance,
+            warm_active: warm.to_vec(),
+            contact_settings: &contact_settings,
+            profile,
+            model: ContactModel::Foundation { modulus_n_per_mm3 },
+        };
+        newton::solve(&mut problem, start, &settings, control)
+    };
+    // Under the same stability rows as the exact solve (the patch margin's fixed point included):
+    // a prediction made under a looser limit starts the exact solve far from its answer.
+    let solution = solve_under_stability(input, start_mm, &[], profile, &mut newton_run).ok()?;
     solution.record.converged.then(|| (solution.evaluation.data.head_centre_mm, solution.evaluation.data.contact.active))
+}
+
+/// One Newton solve of a pose, under its stability limit: a plain `newton_run` from `start_mm`, or,
+/// for the patch-aware rim limit, the fixed point of its patch margin around Newton
+/// ([`solve_with_patch_margin`]). Shared by the exact solve and the foundation predictor.
+fn solve_under_stability(
+    input: &PoseInput,
+    start_mm: Vector3<f64>,
+    warm_active: &[usize],
+    profile: &mut PoseProfile,
+    newton_run: &mut dyn FnMut(&PoseInput, Vector3<f64>, &[usize], &mut PoseProfile) -> Result<PoseSolution, NewtonError<PoseError>>,
+) -> Result<PoseSolution, NewtonError<PoseError>> {
+    match input.stability {
+        StabilityLimit::Implant { patch: Some(patch), patch_deg, .. } => {
+            solve_with_patch_margin(input, &patch, patch_deg, start_mm, warm_active, profile, newton_run)
+        }
+        _ => newton_run(input, start_mm, warm_active, profile),
+    }
 }
 
 /// Outer iterations of the patch margin's fixed point θ_p = θ_p(|F|) (at most), and the change of θ_p
