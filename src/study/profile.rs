@@ -51,7 +51,7 @@ pub struct SweepProfile {
     pub median_converged_pose_s: f64,
     pub max_converged_pose_s: f64,
     pub max_pose_s: f64,
-    /// The slowest pose: "method elevation° (status)".
+    /// The slowest pose: "method elevation° (status)"; a motion's frame by its time, "method t s, elevation° (status)".
     pub slowest_pose: String,
 }
 
@@ -88,7 +88,10 @@ impl SweepProfile {
             max_converged_pose_s: converged_s.last().copied().unwrap_or(f64::NAN),
             max_pose_s: slowest.map_or(f64::NAN, |p| p.profile.wall_s),
             slowest_pose: slowest
-                .map(|p| format!("{} {}° ({})", p.method, p.elevation_deg, p.status.name()))
+                .map(|p| match p.time_s {
+                    Some(t) => format!("{} {t:.2} s, {:.0}° ({})", p.method, p.elevation_deg, p.status.name()),
+                    None => format!("{} {}° ({})", p.method, p.elevation_deg, p.status.name()),
+                })
                 .unwrap_or_default(),
         }
     }
