@@ -16,12 +16,13 @@
 //! `-- --quick` takes one sample of each workload that runs longer than 5 s).
 
 use std::path::Path;
-use std::sync::atomic::AtomicBool;
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use glenosim::parametric::{run_study, StudyControl, StudyPlan};
+use criterion::{criterion_group, criterion_main, Criterion};
+use glenosim::parametric::StudyPlan;
 use glenosim::scenario::LoadedScenario;
 use glenosim::study::abduction::run_abduction_study;
+
+mod common;
 
 const OUTPUT: &str = "[output]\nfigures = false\nreport = false\n";
 
@@ -46,9 +47,6 @@ fn benches(c: &mut Criterion) {
     let study = LoadedScenario::from_str(&format!("{study_text}\n{OUTPUT}"), &root.join("study_24.toml")).unwrap();
     let plan = StudyPlan::new(&study).unwrap();
     assert_eq!(plan.variants.len(), 24);
-    let all = plan.shard(None);
-    let cancel = AtomicBool::new(false);
-    let (on_pose, on_variant) = (|| {}, |_: &glenosim::study::records::VariantRecord, _: bool| {});
 
     // One thread for every workload, as the study's `jobs: 1` (compliance blocks are built on
     // the pool a run is given).
@@ -58,23 +56,7 @@ fn benches(c: &mut Criterion) {
     group.bench_function("default_study", |b| b.iter(|| one_thread.install(|| run_abduction_study(&default, Default::default()).unwrap())));
     group.bench_function("half_failing", |b| b.iter(|| one_thread.install(|| run_abduction_study(&failing, Default::default()).unwrap())));
     let mut sample = 0;
-    group.bench_function("study_24_variants_10deg", |b| {
-        b.iter_batched(
-            || {
-                sample += 1;
-                let out = root.join(format!("run{sample}"));
-                let _ = std::fs::remove_dir_all(&out);
-                out
-            },
-            |out| {
-                let control = StudyControl { jobs: 1, cancel: &cancel, on_pose: &on_pose, on_variant: &on_variant };
-                let outcome = run_study(&plan, &all, &out, control).unwrap();
-                assert_eq!(outcome.records.len(), 24);
-                let _ = std::fs::remove_dir_all(&out);
-            },
-            BatchSize::PerIteration,
-        )
-    });
+    group.bench_function("study_24_variants_10deg", |b| common::run_study_from_scratch(b, &plan, &root, 1, &mut sample));
     group.finish();
     let _ = std::fs::remove_dir_all(&root);
 }

@@ -6,11 +6,11 @@
 //! and compliance built again), as a user's first run would be.
 //! Run: `cargo bench --bench study`.
 
-use std::sync::atomic::AtomicBool;
-
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use glenosim::parametric::{run_study, StudyControl, StudyPlan};
+use criterion::{criterion_group, criterion_main, Criterion};
+use glenosim::parametric::StudyPlan;
 use glenosim::scenario::LoadedScenario;
+
+mod common;
 
 const STUDY: &str = r#"
 [mesh]
@@ -35,31 +35,11 @@ fn benches(c: &mut Criterion) {
     let loaded = LoadedScenario::from_str(STUDY, &root.join("bench_study.toml")).unwrap();
     let plan = StudyPlan::new(&loaded).unwrap();
     assert_eq!(plan.variants.len(), 24);
-    let all = plan.shard(None);
-    let cancel = AtomicBool::new(false);
-    let (on_pose, on_variant) = (|| {}, |_: &glenosim::study::records::VariantRecord, _: bool| {});
     let mut group = c.benchmark_group("study_24_variants");
     group.sample_size(10);
     let mut sample = 0;
     for jobs in [1, 2] {
-        group.bench_function(format!("jobs_{jobs}"), |b| {
-            b.iter_batched(
-                || {
-                    sample += 1;
-                    let out = root.join(format!("run{sample}"));
-                    let _ = std::fs::remove_dir_all(&out);
-                    out
-                },
-                |out| {
-                    let control = StudyControl { jobs, cancel: &cancel, on_pose: &on_pose, on_variant: &on_variant };
-                    let outcome = run_study(&plan, &all, &out, control).unwrap();
-                    assert_eq!(outcome.records.len(), 24);
-                    assert_eq!(outcome.reused, 0);
-                    let _ = std::fs::remove_dir_all(&out);
-                },
-                BatchSize::PerIteration,
-            )
-        });
+        group.bench_function(format!("jobs_{jobs}"), |b| common::run_study_from_scratch(b, &plan, &root, jobs, &mut sample));
     }
     group.finish();
     let _ = std::fs::remove_dir_all(&root);

@@ -18,6 +18,10 @@ fn every_bench_scenario_parses_and_its_study_plans() {
     let mut checked = 0;
     for entry in std::fs::read_dir(common::repo_path("benches")).unwrap() {
         let path = entry.unwrap().path();
+        // benches/*.rs: the bench targets (benches/common/ holds their shared code, no scenario)
+        if path.extension().is_none_or(|e| e != "rs") {
+            continue;
+        }
         let source = std::fs::read_to_string(&path).unwrap();
         for text in raw_strings(&source).into_iter().filter(|t| t.contains("\n[")) {
             let loaded = LoadedScenario::from_str(text, &path.with_extension("toml"))
