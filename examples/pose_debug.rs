@@ -50,7 +50,7 @@ fn main() {
             println!("\n(what-if) deltoid_middle via module6_7 moving point {:.1?} mm (clavicle frame)", mp.as_slice());
         }
         let sharing = PoseSharing::Stress { algorithm: QpAlgorithm::NullSpace };
-        let input = PoseInput { units: &setup.units, pose: &pose, frame: &setup.frame, head_radius_mm: 24.0, glenoid_radius_mm: 30.0, loads: &glenosim::muscle::arm_load::ArmLoads::weight_and_hand(&pose, 3.75, 0.0), sharing: &sharing, stability: glenosim::sharing::StabilityLimit::None, co_contraction: &Default::default(), rim_check: None };
+        let input = PoseInput { units: &setup.units, pose: &pose, frame: &setup.frame, head_radius_mm: 24.0, head: setup.head_at(&pose), glenoid_radius_mm: 30.0, loads: &glenosim::muscle::arm_load::ArmLoads::weight_and_hand(&pose, 3.75, 0.0), sharing: &sharing, stability: glenosim::sharing::StabilityLimit::None, co_contraction: &Default::default(), rim_check: None };
         let c = seated + q * Vector3::new(0.0, 0.0, -0.05);
         let e = match evaluate_pose(&input, &mut compliance, c, &[], &settings) {
             Ok(e) => e,

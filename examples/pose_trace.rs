@@ -66,6 +66,7 @@ fn main() {
                 pose: $pose,
                 frame: &setup.frame,
                 head_radius_mm: head_r,
+                head: setup.head_at($pose),
                 glenoid_radius_mm: s.implant.glenoid_radius_mm,
                 loads: &glenosim::muscle::arm_load::ArmLoads::weight_and_hand($pose, kin.arm_mass_kg, kin.hand_load_n),
                 sharing: $sharing,

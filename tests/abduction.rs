@@ -62,7 +62,8 @@ fn check_pose_tangent(text: &str, emg: bool) -> TangentCheck {
             units: &s.units,
             pose: &pose,
             frame: &s.frame,
-            head_radius_mm: 24.0,
+            head_radius_mm: s.head_radius_mm,
+            head: s.head_at(&pose),
             glenoid_radius_mm: 30.0,
             loads: &loads,
             sharing: &sharing,
@@ -71,7 +72,7 @@ fn check_pose_tangent(text: &str, emg: bool) -> TangentCheck {
             rim_check: None,
         };
         // A head pressed 0.05 mm into the glenoid and shifted: in contact, not in equilibrium.
-        let c = s.frame.point_to_scapula(Vector3::new(0.2, 0.3, 24.0 - 0.05));
+        let c = s.frame.point_to_scapula(Vector3::new(0.2, 0.3, s.head_radius_mm - 0.05));
         let e = evaluate_pose(&input, &mut compliance, c, &[], &settings).unwrap();
         assert!(e.contact.active.len() > 10);
         let facets = e.sharing.active_facets.iter().filter(|&&b| b).count();
@@ -236,7 +237,8 @@ fn emg_fed_the_stress_activations_returns_the_stress_solution() {
             units: &s.units,
             pose: &pose,
             frame: &s.frame,
-            head_radius_mm: 24.0,
+            head_radius_mm: s.head_radius_mm,
+            head: s.head_at(&pose),
             glenoid_radius_mm: 30.0,
             loads: &loads,
             sharing: &emg,

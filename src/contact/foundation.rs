@@ -17,7 +17,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{projector, ArticularSurface, ContactState};
+use super::{contact_moment, projector, ArticularSurface, ContactState, HeadPose, HeadShape};
 use crate::fe::Material;
 
 /// The foundation modulus k of a layer of thickness `thickness_mm` bonded to a rigid back,
@@ -51,6 +51,8 @@ pub fn solve_foundation_contact(
         iterations: 0,
         max_displacement_mm: 0.0,
         touches_rim: false,
+        moment_on_head_nmm: Vector3::zeros(),
+        moment_gradient_n: Matrix3::zeros(),
     };
     for (i, x) in surface.positions_mm.iter().enumerate() {
         let rho = (x - head_centre_mm).norm();
@@ -73,6 +75,55 @@ pub fn solve_foundation_contact(
         state.max_displacement_mm = state.max_displacement_mm.max(-g0);
         state.touches_rim |= surface.on_rim[i];
     }
+    state
+}
+
+/// The foundation contact of a head of any shape: the sphere's closed form when it is one;
+/// else with the signed distance d, normal N and W of [`HeadPose::project`],
+/// λᵢ = kAᵢ max(0, −dᵢ), ∇E = Σ λᵢNᵢ, ∇²E = Σ kAᵢ(NᵢNᵢᵀ + dᵢWᵢ), and the contact moment about c
+/// (docs/MODEL.md §16).
+pub fn solve_foundation_contact_on(
+    surface: &ArticularSurface,
+    head_centre_mm: Vector3<f64>,
+    head: &HeadPose,
+    modulus_n_per_mm3: f64,
+) -> ContactState {
+    if let HeadShape::Sphere { radius_mm } = head.shape {
+        return solve_foundation_contact(surface, head_centre_mm, *radius_mm, modulus_n_per_mm3);
+    }
+    let mut state = solve_foundation_contact(surface, head_centre_mm, 0.0, modulus_n_per_mm3);
+    state.head_radius_mm = head.shape.equivalent_radius_mm();
+    let mut curvature = Vec::new();
+    let reach = head.shape.bounding_radius_mm();
+    for (i, x) in surface.positions_mm.iter().enumerate() {
+        let rho = (x - head_centre_mm).norm();
+        if rho >= reach {
+            continue;
+        }
+        let proj = head.project(*x, head_centre_mm);
+        let g0 = proj.distance_mm;
+        if g0 >= 0.0 {
+            continue;
+        }
+        let n = proj.normal;
+        let spring = modulus_n_per_mm3 * surface.tributary_area_mm2[i];
+        let lambda = -spring * g0;
+        state.active.push(i);
+        state.node_force_n.push(lambda);
+        state.normals.push(n);
+        state.distances_mm.push(rho);
+        state.displacement_mm.push(Vector3::zeros());
+        state.energy_nmm += 0.5 * spring * g0 * g0;
+        state.energy_gradient_n += n * lambda;
+        state.dforce_dcentre.push(n * spring);
+        state.stiffness_n_per_mm += (n * n.transpose() + proj.curvature_per_mm * g0) * spring;
+        state.max_displacement_mm = state.max_displacement_mm.max(-g0);
+        state.touches_rim |= surface.on_rim[i];
+        curvature.push(proj.curvature_per_mm);
+    }
+    let positions = state.active.iter().map(|&i| surface.positions_mm[i]);
+    (state.moment_on_head_nmm, state.moment_gradient_n) =
+        contact_moment(positions, head_centre_mm, &state.node_force_n, &state.normals, &curvature, &state.dforce_dcentre);
     state
 }
 

@@ -31,8 +31,10 @@ use std::collections::HashMap;
 
 mod compliance;
 mod foundation;
+pub mod head_shape;
 pub use compliance::{ComplianceStore, SurfaceCompliance, BLOCK_NODES};
-pub use foundation::{foundation_modulus_n_per_mm3, solve_foundation_contact};
+pub use foundation::{foundation_modulus_n_per_mm3, solve_foundation_contact, solve_foundation_contact_on};
+pub use head_shape::{HeadPose, HeadShape, MeshHead, Projection};
 
 use faer::Mat;
 use faer::prelude::Solve;
@@ -183,6 +185,11 @@ pub struct ContactState {
     pub max_displacement_mm: f64,
     /// True when a rim node carries load (edge loading: the patch is cut by the rim).
     pub touches_rim: bool,
+    /// Moment of the contact forces on the head about its centre, M = Σ (Xᵢ − c) × (−λᵢnᵢ)
+    /// (N·mm, glenoid frame), and ∂M/∂c (N): zero on a sphere, whose normals pass through c
+    /// (docs/MODEL.md §16).
+    pub moment_on_head_nmm: Vector3<f64>,
+    pub moment_gradient_n: Matrix3<f64>,
 }
 
 impl ContactState {
@@ -227,6 +234,68 @@ impl ContactState {
         let q = glenoid_to_frame.matrix();
         (glenoid_to_frame * self.force_on_head_n(), q * self.stiffness_n_per_mm() * q.transpose())
     }
+
+    /// The contact moment about the head centre and ∂M/∂c in another frame (Q as above):
+    /// M′ = Q M, ∂M′/∂c′ = Q (∂M/∂c) Qᵀ.
+    pub fn moment_and_gradient_in(&self, glenoid_to_frame: &Rotation3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
+        let q = glenoid_to_frame.matrix();
+        (glenoid_to_frame * self.moment_on_head_nmm, q * self.moment_gradient_n * q.transpose())
+    }
+}
+
+/// The contact moment of nodal forces λᵢ along nᵢ at xᵢ about c and its derivative (docs/MODEL.md
+/// §16): M = −Σ λᵢ rᵢ × nᵢ (rᵢ = xᵢ − c), ∂M/∂c = −Σ [(rᵢ × nᵢ) Λᵢᵀ + λᵢ([nᵢ]ₓ − [rᵢ]ₓWᵢ)] with
+/// Λᵢ = ∂λᵢ/∂c, ∂nᵢ/∂c = −Wᵢ and [a]ₓb = a × b.
+pub(crate) fn contact_moment(
+    positions: impl Iterator<Item = Vector3<f64>>,
+    c: Vector3<f64>,
+    lambda: &[f64],
+    normals: &[Vector3<f64>],
+    curvature: &[Matrix3<f64>],
+    dlambda_dc: &[Vector3<f64>],
+) -> (Vector3<f64>, Matrix3<f64>) {
+    let (mut m, mut dm) = (Vector3::zeros(), Matrix3::zeros());
+    for (k, x) in positions.enumerate() {
+        let r = x - c;
+        let rn = r.cross(&normals[k]);
+        m -= rn * lambda[k];
+        dm -= rn * dlambda_dc[k].transpose() + (normals[k].cross_matrix() - r.cross_matrix() * curvature[k]) * lambda[k];
+    }
+    (m, dm)
+}
+
+/// [`solve_contact`] for a head of any shape: the sphere's closed form when it is one, else the
+/// projections of [`HeadPose::project`] (docs/MODEL.md §16).
+pub fn solve_contact_on(
+    compliance: &mut SurfaceCompliance,
+    head_centre_mm: Vector3<f64>,
+    head: &HeadPose,
+    warm_active: &[usize],
+    settings: &ContactSettings,
+) -> Result<ContactState, ContactError> {
+    if let HeadShape::Sphere { radius_mm } = head.shape {
+        return solve_contact(compliance, head_centre_mm, *radius_mm, warm_active, settings);
+    }
+    let mut margin_mm = settings.candidate_margin_mm;
+    loop {
+        let cands = Candidates::find_on(compliance.surface, head_centre_mm, head, margin_mm);
+        let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()] };
+        let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
+        let geometry = Geometry::General { head, centre: head_centre_mm };
+        let state = assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head.shape.equivalent_radius_mm(), geometry)?;
+        if state.max_displacement_mm <= 0.5 * margin_mm {
+            return Ok(state);
+        }
+        margin_mm *= 2.0;
+    }
+}
+
+/// How the gaps' normals vary with c: the sphere's closed form (W = P/ρ), or a general head
+/// whose W comes with each candidate and ∂(Wu)/∂c from [`HeadPose::curvature_derivative`].
+#[derive(Clone, Copy)]
+enum Geometry<'h> {
+    Sphere,
+    General { head: &'h HeadPose<'h>, centre: Vector3<f64> },
 }
 
 /// Solves the contact LCP at head centre `c` (glenoid frame), starting from the active set
@@ -249,7 +318,7 @@ pub fn solve_contact(
         let cands = Candidates::find(compliance.surface, head_centre_mm, head_radius_mm, margin_mm);
         let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()] };
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
-        let state = assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head_radius_mm)?;
+        let state = assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head_radius_mm, Geometry::Sphere)?;
         if state.max_displacement_mm <= 0.5 * margin_mm {
             return Ok(state);
         }
@@ -267,12 +336,13 @@ struct Candidates {
     gap0_mm: Vec<f64>,
     /// Candidate position of each surface node (`usize::MAX` if not a candidate).
     position_of: Vec<usize>,
+    /// A general head's projection of each candidate (empty for the sphere).
+    projections: Vec<Projection>,
 }
 
 impl Candidates {
     fn find(surface: &ArticularSurface, c: Vector3<f64>, head_radius_mm: f64, margin_mm: f64) -> Self {
-        let mut cands =
-            Self { nodes: Vec::new(), normals: Vec::new(), distances_mm: Vec::new(), gap0_mm: Vec::new(), position_of: vec![usize::MAX; surface.len()] };
+        let mut cands = Self::empty(surface.len());
         for (i, x) in surface.positions_mm.iter().enumerate() {
             let rho = (x - c).norm();
             let g0 = rho - head_radius_mm;
@@ -282,6 +352,41 @@ impl Candidates {
                 cands.normals.push((x - c) / rho);
                 cands.distances_mm.push(rho);
                 cands.gap0_mm.push(g0);
+            }
+        }
+        cands
+    }
+
+    fn empty(n: usize) -> Self {
+        Self {
+            nodes: Vec::new(),
+            normals: Vec::new(),
+            distances_mm: Vec::new(),
+            gap0_mm: Vec::new(),
+            position_of: vec![usize::MAX; n],
+            projections: Vec::new(),
+        }
+    }
+
+    /// The candidates of a general head: g⁰ = d, the signed distance of the node to the head,
+    /// with n = N; nodes farther from c than the bounding radius plus the margin are skipped
+    /// without a query (d ≥ |x − c| − r_bound).
+    fn find_on(surface: &ArticularSurface, c: Vector3<f64>, head: &HeadPose, margin_mm: f64) -> Self {
+        let mut cands = Self::empty(surface.len());
+        let reach = head.shape.bounding_radius_mm() + margin_mm;
+        for (i, x) in surface.positions_mm.iter().enumerate() {
+            let rho = (x - c).norm();
+            if rho >= reach {
+                continue;
+            }
+            let proj = head.project(*x, c);
+            if proj.distance_mm < margin_mm {
+                cands.position_of[i] = cands.nodes.len();
+                cands.nodes.push(i);
+                cands.normals.push(proj.normal);
+                cands.distances_mm.push(rho);
+                cands.gap0_mm.push(proj.distance_mm);
+                cands.projections.push(proj);
             }
         }
         cands
@@ -411,6 +516,7 @@ fn assemble_state(
     solution: LcpSolution,
     head_centre_mm: Vector3<f64>,
     head_radius_mm: f64,
+    geometry: Geometry,
 ) -> Result<ContactState, ContactError> {
     let LcpSolution { set, lambda, gaps_mm: gaps_all, iterations } = solution;
     // The largest normal surface displacement among the candidates, |gᵢ − g⁰ᵢ| = |nᵢ·uᵢ|, is
@@ -426,11 +532,48 @@ fn assemble_state(
     let displacement_mm: Vec<Vector3<f64>> =
         (0..m).map(|r| (0..m).map(|s| block(r, s) * (normals[s] * lambda[s])).sum()).collect();
     let energy_nmm = 0.5 * (0..m).map(|r| lambda[r] * normals[r].dot(&displacement_mm[r])).sum::<f64>();
-    let tangents: Vec<Vector3<f64>> =
-        (0..m).map(|r| normals[r] + projector(&normals[r]) * displacement_mm[r] / distances_mm[r]).collect();
+    // tᵢ = nᵢ + Wᵢuᵢ: the sphere's Wᵢ = Pᵢ/ρᵢ in its closed form, a general head's from its projection.
+    let curvature: Vec<Matrix3<f64>> = match geometry {
+        Geometry::Sphere => Vec::new(),
+        Geometry::General { .. } => set.iter().map(|&k| cands.projections[k].curvature_per_mm).collect(),
+    };
+    let tangents: Vec<Vector3<f64>> = match geometry {
+        Geometry::Sphere => (0..m).map(|r| normals[r] + projector(&normals[r]) * displacement_mm[r] / distances_mm[r]).collect(),
+        Geometry::General { .. } => (0..m).map(|r| normals[r] + curvature[r] * displacement_mm[r]).collect(),
+    };
     let energy_gradient_n: Vector3<f64> = (0..m).map(|r| tangents[r] * lambda[r]).sum();
-    let active_nodes = ActiveNodes { set: &set, normals: &normals, distances_mm: &distances_mm, lambda: &lambda, displacement_mm: &displacement_mm, tangents: &tangents, blocks: &blocks };
+    let curvature_change: Vec<Matrix3<f64>> = match geometry {
+        Geometry::Sphere => Vec::new(),
+        Geometry::General { head, centre } => (0..m)
+            .map(|r| {
+                let (node, k) = (active[r], set[r]);
+                head.curvature_derivative(compliance.surface.positions_mm[node], centre, &cands.projections[k], displacement_mm[r])
+            })
+            .collect(),
+    };
+    let active_nodes = ActiveNodes {
+        set: &set,
+        normals: &normals,
+        distances_mm: &distances_mm,
+        lambda: &lambda,
+        displacement_mm: &displacement_mm,
+        tangents: &tangents,
+        blocks: &blocks,
+        curvature: &curvature,
+        curvature_change: &curvature_change,
+    };
     let (dforce_dcentre, stiffness) = head_stiffness(lcp, &active_nodes)?;
+    let (moment_on_head_nmm, moment_gradient_n) = match geometry {
+        Geometry::Sphere => (Vector3::zeros(), Matrix3::zeros()),
+        Geometry::General { .. } => contact_moment(
+            active.iter().map(|&i| compliance.surface.positions_mm[i]),
+            head_centre_mm,
+            &lambda,
+            &normals,
+            &curvature,
+            &dforce_dcentre,
+        ),
+    };
     let touches_rim = active.iter().any(|&i| compliance.surface.on_rim[i]);
     Ok(ContactState {
         head_centre_mm,
@@ -447,6 +590,8 @@ fn assemble_state(
         iterations,
         max_displacement_mm,
         touches_rim,
+        moment_on_head_nmm,
+        moment_gradient_n,
     })
 }
 
@@ -465,12 +610,18 @@ struct ActiveNodes<'a> {
     displacement_mm: &'a [Vector3<f64>],
     tangents: &'a [Vector3<f64>],
     blocks: &'a [Matrix3<f64>],
+    /// A general head's Wᵢ and ∂(Wᵢuᵢ)/∂c at fixed uᵢ (both empty for the sphere, whose
+    /// Wᵢ = Pᵢ/ρᵢ and ∂(Pᵢuᵢ/ρᵢ)/∂c are written out).
+    curvature: &'a [Matrix3<f64>],
+    curvature_change: &'a [Matrix3<f64>],
 }
 
 /// ∂λ/∂c of the active nodes and the stiffness K = ∇²E (see module docs). With
 /// Λ = ∂λ/∂c = D⁻¹(N + H):
 ///   Mᵢ = Σⱼ Gᵢⱼ Pⱼ λⱼ/ρⱼ,  hᵢᵀ = (Pᵢuᵢ)ᵀ/ρᵢ + nᵢᵀMᵢ,
 ///   K = Σᵢ tᵢΛᵢᵀ + Σᵢ λᵢ[ −Pᵢ/ρᵢ + ((nᵢ·uᵢ)Pᵢ + nᵢ(Pᵢuᵢ)ᵀ + (Pᵢuᵢ)nᵢᵀ)/ρᵢ² + Pᵢ(Σⱼ Gᵢⱼnⱼ Λⱼᵀ − Mᵢ)/ρᵢ ].
+/// A general head replaces Pᵢ/ρᵢ by Wᵢ and the ρᵢ⁻² term by ∂(Wᵢuᵢ)/∂c (docs/MODEL.md §16):
+///   Mᵢ = Σⱼ Gᵢⱼ Wⱼ λⱼ,  hᵢ = Wᵢuᵢ + Mᵢᵀnᵢ,  K = Σᵢ tᵢΛᵢᵀ + Σᵢ λᵢ[ −Wᵢ + ∂(Wᵢuᵢ)/∂c + Wᵢ(Σⱼ Gᵢⱼnⱼ Λⱼᵀ − Mᵢ) ].
 fn head_stiffness(lcp: &Lcp, a: &ActiveNodes) -> Result<(Vec<Vector3<f64>>, Matrix3<f64>), ContactError> {
     let m = a.set.len();
     let (normals, distances_mm, lambda, displacement_mm) = (a.normals, a.distances_mm, a.lambda, a.displacement_mm);
@@ -480,11 +631,17 @@ fn head_stiffness(lcp: &Lcp, a: &ActiveNodes) -> Result<(Vec<Vector3<f64>>, Matr
     if m == 0 {
         return Ok((dforce_dcentre, stiffness));
     }
+    let general = !a.curvature.is_empty();
     let p: Vec<Matrix3<f64>> = normals.iter().map(projector).collect();
-    let weighted_p: Vec<Matrix3<f64>> = (0..m).map(|s| p[s] * (lambda[s] / distances_mm[s])).collect();
+    let weighted_p: Vec<Matrix3<f64>> = if general {
+        (0..m).map(|s| a.curvature[s] * lambda[s]).collect()
+    } else {
+        (0..m).map(|s| p[s] * (lambda[s] / distances_mm[s])).collect()
+    };
     let mmat: Vec<Matrix3<f64>> = (0..m).map(|r| (0..m).map(|s| block(r, s) * weighted_p[s]).sum()).collect();
     let rhs = Mat::<f64>::from_fn(m, 3, |r, q| {
-        let h = (p[r] * displacement_mm[r]) / distances_mm[r] + mmat[r].transpose() * normals[r];
+        let wu = if general { a.curvature[r] * displacement_mm[r] } else { (p[r] * displacement_mm[r]) / distances_mm[r] };
+        let h = wu + mmat[r].transpose() * normals[r];
         normals[r][q] + h[q]
     });
     let big_lambda = lcp.factor(a.set)?.solve(&rhs);
@@ -498,6 +655,11 @@ fn head_stiffness(lcp: &Lcp, a: &ActiveNodes) -> Result<(Vec<Vector3<f64>>, Matr
         let du_dc: Matrix3<f64> =
             (0..m).map(|s| gn[r * m + s] * dforce_dcentre[s].transpose()).sum::<Matrix3<f64>>() - mmat[r];
         stiffness += a.tangents[r] * dforce_dcentre[r].transpose();
+        if general {
+            let w = a.curvature[r];
+            stiffness += (-w + a.curvature_change[r] + w * du_dc) * l;
+            continue;
+        }
         stiffness += (-p[r] / rho
             + (p[r] * n.dot(&u) + n * pu.transpose() + pu * n.transpose()) / (rho * rho)
             + p[r] * du_dc / rho)
@@ -679,6 +841,125 @@ mod tests {
             }
         }
         assert!((k - k.transpose()).norm() < 1e-8 * k.norm(), "stiffness not symmetric: {k}");
+    }
+
+    /// A head of any shape at `centre` with `orientation`, and its state.
+    fn general_state(compliance: &mut SurfaceCompliance, shape: &HeadShape, orientation: Rotation3<f64>, centre: Vector3<f64>) -> ContactState {
+        let head = HeadPose { shape, head_to_glenoid: orientation };
+        solve_contact_on(compliance, centre, &head, &[], &ContactSettings::default()).unwrap()
+    }
+
+    /// The centre that puts the lowest point of the rotated ellipsoid `depth_mm` below the top of
+    /// the block at (x, y): its support function along −z, h(u) = √(uᵀ R diag(a²) Rᵀ u).
+    fn ellipsoid_centre(a: [f64; 3], r: &Rotation3<f64>, x: f64, y: f64, depth_mm: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let u = r.inverse() * Vector3::new(0.0, 0.0, -1.0);
+        let a2 = Vector3::new(a[0] * a[0], a[1] * a[1], a[2] * a[2]);
+        let h = u.component_mul(&a2).dot(&u).sqrt();
+        let centre = Vector3::new(x, y, 3.0 + h - depth_mm);
+        // The support point, where the normal is −z: s = diag(a²) u / h (head axes).
+        (centre, centre + r * (u.component_mul(&a2) / h))
+    }
+
+    /// Force, stiffness and contact moment of a rotated ellipsoid and of a sphere mesh match
+    /// central differences (h = 1e-6 mm, as for the sphere above; no node changes status,
+    /// checked; the stiffness tolerance 1e-5 as there, the moment gradient's 1e-5 of |∂M/∂c|).
+    #[test]
+    fn general_heads_force_stiffness_and_moment_match_finite_differences() {
+        let block = Block::new();
+        let mut compliance = block.compliance();
+        let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8)), 0.7);
+        let axes = [36.0, 44.0, 40.0];
+        let (ell_centre, _) = ellipsoid_centre(axes, &r, 4.1, 3.9, 0.05);
+        let (v, t) = head_shape::icosphere(40.0, 6);
+        let mesh = HeadShape::Mesh(std::sync::Arc::new(MeshHead::new(&v, &t).unwrap()));
+        let cases = [
+            (HeadShape::Ellipsoid { semi_axes_mm: axes }, r, ell_centre),
+            (mesh, r, Vector3::new(4.1, 3.9, 3.0 + 40.0 - 0.05)),
+        ];
+        for (shape, orientation, centre) in &cases {
+            let state = general_state(&mut compliance, shape, *orientation, *centre);
+            assert!(state.active.len() > 5);
+            let (k, dm) = (state.stiffness_n_per_mm(), state.moment_gradient_n);
+            let h = 1e-6;
+            for q in 0..3 {
+                let mut e = Vector3::zeros();
+                e[q] = h;
+                let plus = general_state(&mut compliance, shape, *orientation, centre + e);
+                let minus = general_state(&mut compliance, shape, *orientation, centre - e);
+                assert_eq!(plus.active, state.active);
+                assert_eq!(minus.active, state.active);
+                let fd_grad = (plus.energy_nmm - minus.energy_nmm) / (2.0 * h);
+                let grad = state.energy_gradient_n;
+                assert!((fd_grad - grad[q]).abs() < 1e-6 * grad.norm(), "{shape:?}: ∇E[{q}] {} vs FD {fd_grad}", grad[q]);
+                let fd_k = (plus.energy_gradient_n - minus.energy_gradient_n) / (2.0 * h);
+                let err = (fd_k - k.column(q)).norm() / k.norm();
+                assert!(err < 1e-5, "K column {q}: {} vs FD {fd_k} ({err:e})", k.column(q));
+                let fd_m = (plus.moment_on_head_nmm - minus.moment_on_head_nmm) / (2.0 * h);
+                let err = (fd_m - dm.column(q)).norm() / dm.norm();
+                assert!(err < 1e-5, "∂M/∂c column {q}: {} vs FD {fd_m} ({err:e})", dm.column(q));
+            }
+        }
+    }
+
+    /// An ellipsoid with equal semi-axes is the sphere through the general path: same active
+    /// set, forces to 1e-9 relative (round-off of the projection), no moment.
+    #[test]
+    fn ellipsoid_with_equal_axes_reproduces_the_sphere_contact() {
+        let block = Block::new();
+        let mut compliance = block.compliance();
+        let centre = Vector3::new(4.1, 3.9, 3.0 + 40.0 - 0.05);
+        let sphere = pressed_state(&mut compliance, centre);
+        let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8)), 0.7);
+        let ell = general_state(&mut compliance, &HeadShape::Ellipsoid { semi_axes_mm: [40.0; 3] }, r, centre);
+        assert_eq!(ell.active, sphere.active);
+        let scale = sphere.node_force_n.iter().copied().fold(0.0, f64::max);
+        for (a, b) in ell.node_force_n.iter().zip(&sphere.node_force_n) {
+            assert!((a - b).abs() < 1e-9 * scale, "{a} vs {b}");
+        }
+        assert!((ell.stiffness_n_per_mm() - sphere.stiffness_n_per_mm()).norm() < 1e-8 * sphere.stiffness_n_per_mm().norm());
+        assert!(ell.moment_on_head_nmm.norm() < 1e-9 * scale * 40.0);
+    }
+
+    /// An ellipsoid pressed off its axes onto the flat block: the contact force passes through
+    /// the support point p (where the normal is −z), so its moment about the centre is
+    /// (p − c) × F_head, computed by hand from the support function. The patch (radius ≈ 1.5 mm)
+    /// is not a point: its centre of pressure lies off p by O(a²·∂κ) ~ 0.1 % of the arm; 1 %.
+    #[test]
+    fn off_axis_ellipsoid_moment_is_r_cross_f() {
+        let block = Block::new();
+        let mut compliance = block.compliance();
+        let axes = [30.0, 40.0, 45.0];
+        let r = Rotation3::from_axis_angle(&Vector3::y_axis(), 30f64.to_radians());
+        // Centre placed so that the support point, off the centre by several mm, is at (4, 4).
+        let (c0, s0) = ellipsoid_centre(axes, &r, 4.0, 4.0, 0.05);
+        let shift = Vector3::new(s0.x - 4.0, s0.y - 4.0, 0.0);
+        let (centre, support) = (c0 - shift, s0 - shift);
+        let state = general_state(&mut compliance, &HeadShape::Ellipsoid { semi_axes_mm: axes }, r, centre);
+        let expected = (support - centre).cross(&state.force_on_head_n());
+        let arm = (support - centre).xy().norm();
+        assert!(arm > 5.0, "the force should pass well off the centre: {arm} mm");
+        let err = (state.moment_on_head_nmm - expected).norm() / expected.norm();
+        assert!(err < 0.01, "moment {} vs (p − c) × F {} ({err:e})", state.moment_on_head_nmm, expected);
+    }
+
+    /// A sphere mesh (level-6 icosphere, R 40 mm, edge 0.65 mm) through parry and the quadric
+    /// patches reproduces the closed-form sphere: contact force and peak node force within 0.5 %
+    /// (the issue asks 2 %), the same contact nodes give the area.
+    #[test]
+    fn sphere_mesh_reproduces_the_sphere_contact() {
+        let block = Block::new();
+        let mut compliance = block.compliance();
+        let centre = Vector3::new(4.1, 3.9, 3.0 + 40.0 - 0.05);
+        let sphere = pressed_state(&mut compliance, centre);
+        let (v, t) = head_shape::icosphere(40.0, 6);
+        let mesh = HeadShape::Mesh(std::sync::Arc::new(MeshHead::new(&v, &t).unwrap()));
+        let m = general_state(&mut compliance, &mesh, Rotation3::identity(), centre);
+        let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+        let peak = |s: &ContactState| s.node_force_n.iter().copied().fold(0.0, f64::max);
+        let area = |s: &ContactState| s.active.iter().map(|&i| block.surface.tributary_area_mm2[i]).sum::<f64>();
+        assert!(rel(m.force_on_head_n().norm(), sphere.force_on_head_n().norm()) < 0.005);
+        assert!(rel(peak(&m), peak(&sphere)) < 0.005, "peak {} vs {}", peak(&m), peak(&sphere));
+        assert!(rel(area(&m), area(&sphere)) < 0.02, "area {} vs {}", area(&m), area(&sphere));
     }
 
     #[test]

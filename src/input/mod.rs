@@ -7,8 +7,13 @@
 //!   `EmgTimeSeries`, resampled linearly to the motion's frames.
 //! - [`gmsh`]: Gmsh MSH 4.1 (ASCII, binary) and 2.2 (ASCII) glenoid meshes → `mesh::GlenoidMesh`.
 //! - [`rhythm_csv`]: scapular rhythm tables (the user's and McClure 2001) → `geometry::ScapularRhythm`.
+//! - [`stl`]: STL surfaces (ASCII, binary) → [`triangle_surface::TriangleSurface`], and the checks of a
+//!   humeral head mesh (closed, in mm, outward, around its origin).
+//! - [`triangle_surface`]: the triangle-surface type shared by the geometry readers.
 
 pub mod emg_table;
 pub mod emg_time_table;
 pub mod gmsh;
 pub mod rhythm_csv;
+pub mod stl;
+pub mod triangle_surface;

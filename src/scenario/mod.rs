@@ -73,8 +73,18 @@ pub struct Scenario {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Implant {
-    /// Radius of the rigid humeral head (mm). Default 24 (docs/MODEL.md §2).
+    /// Radius of the rigid humeral head (mm). Default 24 (docs/MODEL.md §2). Exclusive with
+    /// `head_semi_axes_mm` and `head_mesh`.
     pub head_radius_mm: f64,
+    /// An ellipsoidal head instead of the sphere: semi-axes [a_ap, a_si, a_n] along the glenoid
+    /// frame's axes at the seated pose, rotating with the humerus (docs/MODEL.md §16), mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub head_semi_axes_mm: Option<[f64; 3]>,
+    /// A CAD head instead of the sphere: a closed STL surface (ASCII or binary) in mm, origin at
+    /// the head centre, axes those of the glenoid frame at the seated pose. Relative to the
+    /// scenario file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub head_mesh: Option<PathBuf>,
     /// Radius of the concave articular surface of the glenoid (mm). Default 30: a radial
     /// mismatch of 6 mm (docs/MODEL.md §2).
     pub glenoid_radius_mm: f64,
@@ -110,6 +120,8 @@ impl Default for Implant {
             version_deg: 0.0,
             inclination_deg: 0.0,
             mesh: None,
+            head_semi_axes_mm: None,
+            head_mesh: None,
         }
     }
 }
@@ -569,6 +581,49 @@ impl LoadedScenario {
         message.strip_prefix(&prefix).unwrap_or(message).to_string()
     }
 
+    /// The head's shape keys: at most one of `head_radius_mm`, `head_semi_axes_mm`, `head_mesh`
+    /// as written; semi-axes positive and within the glenoid's radius; the mesh file present.
+    fn validate_head_shape(&self) -> Result<(), ScenarioError> {
+        let im = &self.scenario.implant;
+        let written: Vec<&str> = ["head_radius_mm", "head_semi_axes_mm", "head_mesh"]
+            .into_iter()
+            .filter(|k| self.raw.get("implant").and_then(|t| t.as_table()).is_some_and(|t| t.contains_key(*k)))
+            .collect();
+        if written.len() > 1 {
+            return Err(self.invalid(
+                &format!("implant.{}", written[1]),
+                format!(
+                    "the head is a sphere (`head_radius_mm`), an ellipsoid (`head_semi_axes_mm`) or a mesh (`head_mesh`): give one of them, not {}",
+                    written.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(" and ")
+                ),
+            ));
+        }
+        if let Some(axes) = im.head_semi_axes_mm {
+            if let Some(bad) = axes.iter().find(|a| !(a.is_finite() && **a > 0.0)) {
+                return Err(self.invalid("implant.head_semi_axes_mm", format!("every semi-axis must be a positive number of mm, got {bad}")));
+            }
+            let largest = axes.iter().copied().fold(0.0, f64::max);
+            if largest > im.glenoid_radius_mm {
+                return Err(self.invalid(
+                    "implant.head_semi_axes_mm",
+                    format!("the largest semi-axis ({largest} mm) must not exceed the glenoid's articular radius `implant.glenoid_radius_mm` ({} mm)", im.glenoid_radius_mm),
+                ));
+            }
+        }
+        if let Some(path) = self.head_mesh_path() {
+            if !path.is_file() {
+                return Err(self.invalid("implant.head_mesh", format!("head mesh file {} does not exist", path.display())));
+            }
+            crate::input::stl::read_head_mesh(&path).map_err(|e| self.invalid("implant.head_mesh", e.to_string()))?;
+        }
+        Ok(())
+    }
+
+    /// The head mesh path resolved against the scenario's directory, if one is given.
+    pub fn head_mesh_path(&self) -> Option<PathBuf> {
+        self.scenario.implant.head_mesh.as_ref().map(|p| self.resolve(p))
+    }
+
     fn invalid(&self, key: &str, message: impl Into<String>) -> ScenarioError {
         ScenarioError::Invalid { file: self.path.clone(), key: key.into(), message: message.into() }
     }
@@ -584,6 +639,7 @@ impl LoadedScenario {
             }
         };
         let im = &s.implant;
+        self.validate_head_shape()?;
         positive("implant.head_radius_mm", im.head_radius_mm)?;
         positive("implant.glenoid_radius_mm", im.glenoid_radius_mm)?;
         positive("implant.thickness_mm", im.thickness_mm)?;

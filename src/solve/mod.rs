@@ -13,9 +13,9 @@
 //!
 //! - a pose of the arm, coupling muscles, force sharing and contact ([`pose`]).
 
-use nalgebra::Vector3;
+use nalgebra::{Rotation3, Vector3};
 
-use crate::contact::{solve_contact, ContactError, ContactSettings, ContactState, SurfaceCompliance};
+use crate::contact::{solve_contact_on, ContactError, ContactSettings, ContactState, HeadPose, HeadShape, SurfaceCompliance};
 
 pub mod newton;
 pub mod pose;
@@ -51,7 +51,7 @@ const HEAD_FALLBACK_STEP_MM: f64 = 0.05;
 /// The head under a force applied at its centre: r(c) = F − ∇E(c) (glenoid frame).
 struct HeadProblem<'a, 'c> {
     compliance: &'a mut SurfaceCompliance<'c>,
-    head_radius_mm: f64,
+    head: &'a HeadPose<'a>,
     applied_force_n: Vector3<f64>,
     warm_active: &'a [usize],
     contact_settings: &'a ContactSettings,
@@ -63,7 +63,7 @@ impl NewtonProblem<3> for HeadProblem<'_, '_> {
 
     fn evaluate(&mut self, c: &Vector3<f64>, previous: Option<&ContactState>) -> Result<Evaluation<3, ContactState>, ContactError> {
         let warm = previous.map_or(self.warm_active, |s| &s.active);
-        let state = solve_contact(self.compliance, *c, self.head_radius_mm, warm, self.contact_settings)?;
+        let state = solve_contact_on(self.compliance, *c, self.head, warm, self.contact_settings)?;
         Ok(Evaluation {
             residual: self.applied_force_n + state.force_on_head_n(),
             // Fewer than three contact nodes cannot hold the head in three directions.
@@ -100,7 +100,23 @@ pub fn solve_head_equilibrium(
     contact_settings: &ContactSettings,
     settings: &NewtonSettings,
 ) -> Result<(ContactState, NewtonRecord), SolveError> {
-    let mut problem = HeadProblem { compliance, head_radius_mm, applied_force_n, warm_active, contact_settings };
+    let sphere = HeadShape::Sphere { radius_mm: head_radius_mm };
+    let head = HeadPose { shape: &sphere, head_to_glenoid: Rotation3::identity() };
+    solve_head_equilibrium_on(compliance, &head, applied_force_n, initial_centre_mm, warm_active, contact_settings, settings)
+}
+
+/// [`solve_head_equilibrium`] for a head of any shape held in its orientation `head` (the force
+/// balance only: a contact moment about the centre is carried by whatever holds the head).
+pub fn solve_head_equilibrium_on(
+    compliance: &mut SurfaceCompliance,
+    head: &HeadPose,
+    applied_force_n: Vector3<f64>,
+    initial_centre_mm: Vector3<f64>,
+    warm_active: &[usize],
+    contact_settings: &ContactSettings,
+    settings: &NewtonSettings,
+) -> Result<(ContactState, NewtonRecord), SolveError> {
+    let mut problem = HeadProblem { compliance, head, applied_force_n, warm_active, contact_settings };
     match newton::solve(&mut problem, initial_centre_mm, settings, NewtonControl::default()) {
         Ok(s) => Ok((s.evaluation.data, s.record)),
         Err(NewtonError::Problem(e)) => Err(e.into()),

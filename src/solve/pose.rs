@@ -27,7 +27,7 @@ use std::time::Instant;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::contact::{solve_contact, solve_foundation_contact, ContactError, ContactSettings, ContactState, SurfaceCompliance};
+use crate::contact::{solve_contact_on, solve_foundation_contact_on, ContactError, ContactSettings, ContactState, HeadPose, SurfaceCompliance};
 use crate::geometry::frames::GlenoidFrame;
 use crate::geometry::ArmPose;
 use crate::muscle::arm_load::{self, ArmLoads, ExternalLoads};
@@ -46,7 +46,11 @@ pub struct PoseInput<'a> {
     pub units: &'a [MuscleUnit],
     pub pose: &'a ArmPose,
     pub frame: &'a GlenoidFrame,
+    /// The radius of the head's equivalent sphere (`contact::HeadShape::equivalent_radius_mm`: the
+    /// radius itself for a sphere): muscle wrapping and the rigid seat (docs/MODEL.md §16).
     pub head_radius_mm: f64,
+    /// The head's shape and its orientation in glenoid axes at this pose (the contact).
+    pub head: HeadPose<'a>,
     /// Radius of the glenoid's articular sphere, mm (for the seating predictor).
     pub glenoid_radius_mm: f64,
     /// The loads riding on the humerus at this pose (weight, hand load, a motion's inertia).
@@ -143,10 +147,19 @@ impl MuscleSide {
 
 /// Muscles (paths, moment arms), loads and the sharing QP at head centre `c` (scapula frame).
 pub fn muscle_side(input: &PoseInput, c: Vector3<f64>) -> Result<MuscleSide, PoseError> {
+    muscle_side_with(input, c, None)
+}
+
+/// [`muscle_side`] with the contact's moment about c and its gradient ∂M/∂c (scapula frame), if
+/// the head is not a sphere, among what the muscles must balance.
+fn muscle_side_with(input: &PoseInput, c: Vector3<f64>, contact_moment: Option<(Vector3<f64>, Matrix3<f64>)>) -> Result<MuscleSide, PoseError> {
     let muscles = evaluate_all(input.units, input.pose, c, input.head_radius_mm);
     let external_loads = input.loads.at(c);
     let t_sharing = Instant::now();
-    let data = SharingData::new(input.units, &muscles, &external_loads, c);
+    let mut data = SharingData::new(input.units, &muscles, &external_loads, c);
+    if let Some((moment, gradient)) = contact_moment {
+        data.add_contact_moment(moment, gradient);
+    }
     let axis = input.frame.normal().normalize();
     // The implant's rim cone is built in glenoid axes and turned into the scapula frame.
     let rim_edges: Vec<[f64; 3]> = match input.stability {
@@ -211,18 +224,20 @@ fn evaluate_pose_with(
     model: ContactModel,
 ) -> Result<PoseEvaluation, PoseError> {
     let c = head_centre_mm;
-    let MuscleSide { muscles, external_loads, sharing, stability_active, d_active, forces_n, sharing_s } = muscle_side(input, c)?;
-
+    // The contact first: off a sphere its moment about c is part of what the sharing balances.
     let t_contact = Instant::now();
     let c_glenoid = input.frame.point_to_glenoid(c);
     let contact = match model {
-        ContactModel::Elastic => solve_contact(compliance, c_glenoid, input.head_radius_mm, warm_active, contact_settings)?,
+        ContactModel::Elastic => solve_contact_on(compliance, c_glenoid, &input.head, warm_active, contact_settings)?,
         ContactModel::Foundation { modulus_n_per_mm3 } => {
-            solve_foundation_contact(compliance.surface(), c_glenoid, input.head_radius_mm, modulus_n_per_mm3)
+            solve_foundation_contact_on(compliance.surface(), c_glenoid, &input.head, modulus_n_per_mm3)
         }
     };
     let (contact_force_on_head_n, k_head) = contact.force_and_stiffness_in(&input.frame.glenoid_to_scapula);
+    let contact_moment = (!input.head.shape.is_sphere()).then(|| contact.moment_and_gradient_in(&input.frame.glenoid_to_scapula));
     let contact_s = t_contact.elapsed().as_secs_f64();
+    let MuscleSide { muscles, external_loads, sharing, stability_active, d_active, forces_n, sharing_s } =
+        muscle_side_with(input, c, contact_moment)?;
 
     let mut parts = vec![
         Contribution { force_n: contact_force_on_head_n, tangent_n_per_mm: -k_head },

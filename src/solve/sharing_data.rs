@@ -18,8 +18,11 @@
 //! ```text
 //! ∂q/∂c_k       = Σᵢ (∂rᵢ/∂c_k pᵢ + rᵢ ∂pᵢ/∂c_k),    ∂F_other/∂c_k = Σᵢ (∂pᵢ/∂c_k dᵢ + pᵢ ∂dᵢ/∂c_k).
 //! ```
+//!
+//! Off a sphere the contact force does not pass through c: its moment M_c(c) about c joins q
+//! (q += M_c, ∂q/∂c_k += ∂M_c/∂c_k; [`SharingData::add_contact_moment`], docs/MODEL.md §16).
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use crate::muscle::arm_load::{self, ExternalLoads};
 use crate::muscle::{MuscleState, MuscleUnit};
@@ -55,6 +58,8 @@ pub struct SharingData<'m> {
     pub lines_of_action: Vec<[f64; 3]>,
     /// F_other: force of the loads and passive tension, N.
     pub other_force_n: Vector3<f64>,
+    /// ∂M_c/∂c of the contact moment added to q (None: no contact moment, a sphere).
+    contact_moment_gradient: Option<Matrix3<f64>>,
 }
 
 /// ∂(data)/∂c_k for one direction k.
@@ -82,7 +87,15 @@ impl<'m> SharingData<'m> {
             lines_of_action: muscles.iter().map(|m| m.line_of_action.into()).collect(),
             other_force_n: arm_load::resultant(external_loads)
                 + muscles.iter().map(|m| m.line_of_action * m.passive_force_n).sum::<Vector3<f64>>(),
+            contact_moment_gradient: None,
         }
+    }
+
+    /// Adds the contact's moment about c (N·mm) and its gradient ∂M_c/∂c (N) to what the
+    /// muscles must balance (module docs).
+    pub fn add_contact_moment(&mut self, moment_nmm: Vector3<f64>, gradient_n: Matrix3<f64>) {
+        self.external_moment_nmm = (Vector3::from(self.external_moment_nmm) + moment_nmm).into();
+        self.contact_moment_gradient = Some(gradient_n);
     }
 
     /// A hard stability limit of the given shape about the unit glenoid normal `axis`.
@@ -98,13 +111,14 @@ impl<'m> SharingData<'m> {
     /// ∂(data)/∂c_k (module docs); the lines of action only when `with_cone`.
     pub fn derivative(&self, k: usize, with_cone: bool) -> DataDerivative {
         let ms = self.muscles;
+        let passive: Vector3<f64> =
+            ms.iter().map(|m| m.d_moment_arm_dc.column(k) * m.passive_force_n + m.moment_arm_mm * m.d_passive_force_dc[k]).sum();
         DataDerivative {
             moment_arms_mm: ms.iter().map(|m| m.d_moment_arm_dc.column(k).into_owned().into()).collect(),
-            external_moment_nmm: ms
-                .iter()
-                .map(|m| m.d_moment_arm_dc.column(k) * m.passive_force_n + m.moment_arm_mm * m.d_passive_force_dc[k])
-                .sum::<Vector3<f64>>()
-                .into(),
+            external_moment_nmm: match &self.contact_moment_gradient {
+                Some(g) => (passive + g.column(k)).into(),
+                None => passive.into(),
+            },
             max_force_n: ms.iter().map(|m| m.d_max_force_dc[k]).collect(),
             lines_of_action: if with_cone {
                 ms.iter().map(|m| m.d_line_of_action_dc.column(k).into_owned().into()).collect()

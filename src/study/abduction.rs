@@ -15,10 +15,10 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use nalgebra::Vector3;
+use nalgebra::{Rotation3, Vector3};
 use serde::Serialize;
 
-use crate::contact::{foundation_modulus_n_per_mm3, ArticularSurface, ContactSettings, SurfaceCompliance};
+use crate::contact::{foundation_modulus_n_per_mm3, ArticularSurface, ContactSettings, HeadPose, HeadShape, SurfaceCompliance};
 use crate::fe::Material;
 use crate::geometry::{ArmPose, GlenoidFrame, Kinematics, GRAVITY_M_PER_S2};
 use crate::input::emg_table::EmgTable;
@@ -214,6 +214,23 @@ pub struct AbductionSetup {
     pub co_contraction_emg: CoContraction,
     pub stability: StabilityLimit,
     pub rim: ImplantRim,
+    /// The head's shape (a mesh's BVH built once here, for the whole study) and the radius of its
+    /// equivalent sphere (seat, wrapping, Hertz patch; docs/MODEL.md §16).
+    pub head: HeadShape,
+    pub head_radius_mm: f64,
+    /// Humerus → scapula at the seated pose (0° elevation of the sweep, a motion's first frame):
+    /// the head's axes are the glenoid's there.
+    pub seated_humerus_to_scapula: Rotation3<f64>,
+}
+
+impl AbductionSetup {
+    /// The head at `pose`: its axes turned by the glenohumeral rotation since the seated pose,
+    /// head → glenoid = Gᵀ H H₀ᵀ G (G glenoid → scapula, H humerus → scapula at the pose, H₀ seated).
+    pub fn head_at(&self, pose: &ArmPose) -> HeadPose<'_> {
+        let g = self.frame.glenoid_to_scapula;
+        let head_to_glenoid = g.inverse() * pose.humerus_to_scapula * self.seated_humerus_to_scapula.inverse() * g;
+        HeadPose { shape: &self.head, head_to_glenoid }
+    }
 }
 
 pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
@@ -250,7 +267,13 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     let frame = GlenoidFrame::new(s.implant.version_deg, s.implant.inclination_deg)
         .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let rim = ImplantRim { glenoid_radius_mm: s.implant.glenoid_radius_mm, rim_si_mm: s.implant.rim_si_mm, rim_ap_mm: s.implant.rim_ap_mm };
-    let patch = HertzPatch::new(s.implant.head_radius_mm, s.implant.glenoid_radius_mm, s.material.young_modulus_mpa, s.material.poisson_ratio);
+    let head = super::head_shape(loaded)?;
+    let head_radius_mm = head.equivalent_radius_mm();
+    let seated_humerus_to_scapula = match &kinematics {
+        Some(k) => k.pose(0.0).map(|p| p.humerus_to_scapula).unwrap_or(poses[0].pose.humerus_to_scapula),
+        None => poses.first().map_or_else(Rotation3::identity, |p| p.pose.humerus_to_scapula),
+    };
+    let patch = HertzPatch::new(head_radius_mm, s.implant.glenoid_radius_mm, s.material.young_modulus_mpa, s.material.poisson_ratio);
     let sharing = s.sharing.settings(rim, patch);
     let emg = match sharing.methods.contains(&SharingMethod::Emg) {
         true => {
@@ -307,7 +330,23 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
         emg_bounds_factor: sh.emg.bounds_factor,
     };
     let stability = sharing.stability;
-    Ok(AbductionSetup { units, sharing, poses, frame, kinematics, motion, body_weight_n, emg, co_contraction, co_contraction_emg, stability, rim })
+    Ok(AbductionSetup {
+        units,
+        sharing,
+        poses,
+        frame,
+        kinematics,
+        motion,
+        body_weight_n,
+        emg,
+        co_contraction,
+        co_contraction_emg,
+        stability,
+        rim,
+        head,
+        head_radius_mm,
+        seated_humerus_to_scapula,
+    })
 }
 
 /// The joint force's angle from the inward normal and the angle the glenoid allows in its direction
@@ -364,7 +403,7 @@ pub fn run_abduction_on(
     let t_start = Instant::now();
     let s = &loaded.scenario;
     let mut times = prepared.times.clone();
-    let head_radius_mm = s.implant.head_radius_mm;
+    let head_radius_mm = setup.head_radius_mm;
     let body_weight_n = setup.body_weight_n;
     let contact_settings = ContactSettings { candidate_margin_mm: s.solver.candidate_margin_mm, ..Default::default() };
     let newton = NewtonSettings {
@@ -631,7 +670,8 @@ fn pose_input<'a>(
         units: &setup.units,
         pose: &study_pose.pose,
         frame: &setup.frame,
-        head_radius_mm: s.implant.head_radius_mm,
+        head_radius_mm: setup.head_radius_mm,
+        head: setup.head_at(&study_pose.pose),
         glenoid_radius_mm: s.implant.glenoid_radius_mm,
         loads: &study_pose.loads,
         sharing,
@@ -657,7 +697,7 @@ fn predict_sweep(
     unit_names: &[String],
     spent: &mut PoseProfile,
 ) -> Result<Vec<Vec<Option<(Vector3<f64>, Vec<usize>)>>>, StudyError> {
-    let seated = setup.frame.seated_head_centre_mm(loaded.scenario.implant.head_radius_mm) - setup.frame.normal() * 0.02;
+    let seated = setup.frame.seated_head_centre_mm(setup.head_radius_mm) - setup.frame.normal() * 0.02;
     let mut out = Vec::new();
     for method in &setup.sharing.methods {
         let mut last: Option<Vector3<f64>> = None;

@@ -33,7 +33,24 @@ pub mod profile;
 pub mod records;
 
 use crate::exit_status::ExitStatus;
-use crate::solve::{hertz_approach_mm, solve_head_equilibrium, NewtonRecord, NewtonSettings, SolveError};
+use crate::contact::{HeadPose, HeadShape, MeshHead};
+use crate::solve::{hertz_approach_mm, solve_head_equilibrium_on, NewtonRecord, NewtonSettings, SolveError};
+
+/// The study's head shape from `[implant]`: the sphere, the ellipsoid, or the mesh read,
+/// checked (`input::stl::read_head_mesh`) and given its BVH and patches, once per study.
+pub fn head_shape(loaded: &LoadedScenario) -> Result<HeadShape, StudyError> {
+    let im = &loaded.scenario.implant;
+    if let Some(path) = loaded.head_mesh_path() {
+        let input = |message: String| StudyError::Input { file: path.display().to_string(), message };
+        let surface = crate::input::stl::read_head_mesh(&path).map_err(|e| input(e.to_string()))?;
+        let head = MeshHead::new(&surface.vertices_mm, &surface.triangles).map_err(|e| input(e.to_string()))?;
+        return Ok(HeadShape::Mesh(std::sync::Arc::new(head)));
+    }
+    Ok(match im.head_semi_axes_mm {
+        Some(semi_axes_mm) => HeadShape::Ellipsoid { semi_axes_mm },
+        None => HeadShape::Sphere { radius_mm: im.head_radius_mm },
+    })
+}
 
 /// Everything that can stop a study, with the exit code the command line gives it.
 #[derive(Debug, thiserror::Error)]
@@ -264,7 +281,9 @@ pub fn run_contact_study(loaded: &LoadedScenario) -> Result<ContactStudyResult, 
     let prepared = prepare_implant(loaded)?;
     let mut times = prepared.times.clone();
     let mut compliance = prepared.compliance();
-    let radius = s.implant.head_radius_mm;
+    let shape = head_shape(loaded)?;
+    let head = HeadPose { shape: &shape, head_to_glenoid: nalgebra::Rotation3::identity() };
+    let radius = shape.equivalent_radius_mm();
     let seated = Vector3::new(0.0, 0.0, radius);
     // First guess: the head where a frictionless sphere-in-sphere joint balances the load.
     // The contact force passes through the head centre and the glenoid's centre of
@@ -284,7 +303,7 @@ pub fn run_contact_study(loaded: &LoadedScenario) -> Result<ContactStudyResult, 
     };
     let t_newton = Instant::now();
     let (state, record) =
-        solve_head_equilibrium(&mut compliance, radius, applied, guess, &[], &contact_settings, &newton_settings)?;
+        solve_head_equilibrium_on(&mut compliance, &head, applied, guess, &[], &contact_settings, &newton_settings)?;
     times.compliance_s = compliance.solve_s;
     times.newton_s = t_newton.elapsed().as_secs_f64() - compliance.solve_s;
 
