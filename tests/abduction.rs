@@ -72,7 +72,9 @@ fn check_pose_tangent(text: &str, emg: bool) -> TangentCheck {
             rim_check: None,
         };
         // A head pressed 0.05 mm into the glenoid and shifted: in contact, not in equilibrium.
-        let c = s.frame.point_to_scapula(Vector3::new(0.2, 0.3, s.head_radius_mm - 0.05));
+        // (the head's reach towards the glenoid at this pose: its radius for the sphere)
+        let reach = s.head_at(&pose).support_mm(-Vector3::z());
+        let c = s.frame.point_to_scapula(Vector3::new(0.2, 0.3, reach - 0.05));
         let e = evaluate_pose(&input, &mut compliance, c, &[], &settings).unwrap();
         assert!(e.contact.active.len() > 10);
         let facets = e.sharing.active_facets.iter().filter(|&&b| b).count();
@@ -103,8 +105,8 @@ fn check_pose_tangent(text: &str, emg: bool) -> TangentCheck {
         }
         println!(
             "pose tangent, {:?}, emg {emg}, {elevation}°: {facets} active facets, {positive_lower} units at a positive \
-             lower bound, joint force {:?}° off the normal, max relative FD error {worst:.2e}",
-            s.stability, e.sharing.joint_force_angle_deg
+             lower bound, joint force {:?}° off the normal, contact moment {:.1} N·mm, max relative FD error {worst:.2e}",
+            s.stability, e.sharing.joint_force_angle_deg, e.contact.moment_on_head_nmm.norm()
         );
     }
     found
@@ -113,6 +115,27 @@ fn check_pose_tangent(text: &str, emg: bool) -> TangentCheck {
 #[test]
 fn pose_tangent_matches_finite_differences() {
     check_pose_tangent(&format!("{COARSE}{STRESS_ALONE}"), false);
+}
+
+/// Off a sphere the contact moment about c joins the sharing's moment equation; the tangent
+/// with its ∂M/∂c still matches central differences (same step and tolerance as above). The
+/// ellipsoid is turned with the humerus at 30° and 90°, so its contact force misses the centre.
+#[test]
+fn pose_tangent_matches_finite_differences_with_an_ellipsoidal_head() {
+    check_pose_tangent(&format!("{COARSE}{STRESS_ALONE}[implant]\nhead_semi_axes_mm = [23.0, 25.0, 24.0]\n"), false);
+}
+
+/// The same with a CAD head: a level-5 icosphere STL (edge 0.8 mm) through parry's BVH and the
+/// quadric patches, stretched 5 % supero–inferiorly (radii of curvature up to 26.5 mm, inside the 30 mm cavity) so that its contact moment is not zero.
+#[test]
+fn pose_tangent_matches_finite_differences_with_a_mesh_head() {
+    let dir = scratch("tangent_mesh");
+    let (v, t) = glenosim::contact::head_shape::icosphere(24.0, 5);
+    let stretched = v.into_iter().map(|p| [p[0], 1.05 * p[1], p[2]]).collect();
+    let stl = dir.join("head.stl");
+    glenosim::input::stl::write_stl(&stl, &glenosim::input::triangle_surface::TriangleSurface { vertices_mm: stretched, triangles: t }).unwrap();
+    check_pose_tangent(&format!("{COARSE}{STRESS_ALONE}[implant]\nhead_mesh = {:?}\n", stl.display().to_string()), false);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

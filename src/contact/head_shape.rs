@@ -83,6 +83,17 @@ impl HeadShape {
         }
     }
 
+    /// The support function h(u) = max over the surface of p·u for the unit direction u (head
+    /// axes), mm: how far the head reaches along u (the ellipsoid's √(Σ aₖ²uₖ²); a mesh's largest
+    /// vertex projection, within the sagitta h²/8R of the smooth surface).
+    pub fn support_mm(&self, u: Vector3<f64>) -> f64 {
+        match self {
+            HeadShape::Sphere { radius_mm } => *radius_mm,
+            HeadShape::Ellipsoid { semi_axes_mm: a } => (0..3).map(|k| (a[k] * u[k]).powi(2)).sum::<f64>().sqrt(),
+            HeadShape::Mesh(m) => m.patches.iter().map(|p| p.origin.dot(&u)).fold(f64::NEG_INFINITY, f64::max),
+        }
+    }
+
     pub fn is_sphere(&self) -> bool {
         matches!(self, HeadShape::Sphere { .. })
     }
@@ -102,6 +113,11 @@ impl HeadShape {
 }
 
 impl HeadPose<'_> {
+    /// The head's reach along the unit direction `u` in glenoid axes ([`HeadShape::support_mm`]).
+    pub fn support_mm(&self, u: Vector3<f64>) -> f64 {
+        self.shape.support_mm(self.head_to_glenoid.inverse() * u)
+    }
+
     /// Projection of the glenoid-frame point x on the head centred at c (glenoid frame):
     /// y = Rᵀ(x − c), N = R N_y, W = R W_y Rᵀ.
     pub fn project(&self, x: Vector3<f64>, c: Vector3<f64>) -> Projection {
@@ -259,11 +275,12 @@ impl MeshHead {
         self.patches.len()
     }
 
-    /// Distance from the centre to the surface along the unit direction `dir` (parry ray cast;
-    /// the faceted surface), mm.
+    /// Distance from the centre to the smooth surface along the unit direction `dir`, mm: parry's
+    /// ray cast hits the facets at t, and the patch there lies d beyond (t − d, d < 0 inside).
     pub fn extent_along_mm(&self, dir: Vector3<f64>) -> f64 {
         let ray = Ray::new(PVector::ZERO, PVector::new(dir.x, dir.y, dir.z));
-        self.trimesh.cast_local_ray(&ray, f64::MAX, false).unwrap_or(0.0)
+        let t = self.trimesh.cast_local_ray(&ray, f64::MAX, false).unwrap_or(0.0);
+        t - self.project(dir * t, None).distance_mm
     }
 
     fn project(&self, y: Vector3<f64>, patch: Option<usize>) -> Projection {
@@ -428,6 +445,6 @@ mod tests {
             worst.1 = worst.1.max((a.curvature_per_mm - b.curvature_per_mm).norm() / a.curvature_per_mm.norm());
         }
         assert!(worst.0 < 2e-4 && worst.1 < 0.01, "distance error {:e} mm, curvature error {:e}", worst.0, worst.1);
-        assert!((mesh.equivalent_radius_mm() - 24.0).abs() < 0.01);
+        assert!((mesh.equivalent_radius_mm() - 24.0).abs() < 2e-4, "{}", mesh.equivalent_radius_mm());
     }
 }

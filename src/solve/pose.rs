@@ -27,7 +27,7 @@ use std::time::Instant;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::contact::{solve_contact_on, solve_foundation_contact_on, ContactError, ContactSettings, ContactState, HeadPose, SurfaceCompliance};
+use crate::contact::{solve_contact_on, solve_foundation_contact_on, ContactError, ContactSettings, ContactState, HeadPose, HeadShape, SurfaceCompliance};
 use crate::geometry::frames::GlenoidFrame;
 use crate::geometry::ArmPose;
 use crate::muscle::arm_load::{self, ArmLoads, ExternalLoads};
@@ -663,8 +663,14 @@ pub fn rigid_seat(input: &PoseInput, start: Vector3<f64>) -> Result<RigidSeat, P
         if !seat.presses_in {
             break;
         }
-        seat.head_centre_mm =
-            centre_of_curvature + seat.resultant_n.normalize() * (glenoid_radius_mm - input.head_radius_mm + SEATING_APPROACH_MM);
+        // The head's reach along the resultant: its radius for a sphere, else the support
+        // function of the turned head (docs/MODEL.md §16).
+        let direction = seat.resultant_n.normalize();
+        let reach_mm = match input.head.shape {
+            HeadShape::Sphere { .. } => input.head_radius_mm,
+            _ => input.head.support_mm(input.frame.vector_to_glenoid(direction)),
+        };
+        seat.head_centre_mm = centre_of_curvature + direction * (glenoid_radius_mm - reach_mm + SEATING_APPROACH_MM);
         at(&mut seat)?;
     }
     Ok(seat)
