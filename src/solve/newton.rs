@@ -88,6 +88,12 @@ pub trait NewtonProblem<const N: usize> {
     /// warm start for inner solves); `None` at the start of a run.
     fn evaluate(&mut self, state: &SVector<f64, N>, previous: Option<&Self::Data>) -> Result<Evaluation<N, Self::Data>, Self::Error>;
 
+    /// Whether an error at a line-search trial (not at an accepted iterate) only means the step
+    /// went too far, so that the step is halved instead of the run stopped. None by default.
+    fn trial_error_cuts_step(&self, _error: &Self::Error) -> bool {
+        false
+    }
+
     /// The step taken where the tangent is singular or not given.
     fn fallback_step(&self, at: &Evaluation<N, Self::Data>) -> SVector<f64, N>;
 
@@ -240,7 +246,15 @@ fn run<const N: usize, P: NewtonProblem<N>>(
         let mut alpha = 1.0;
         let mut trial;
         loop {
-            trial = problem.evaluate(&(x + step * alpha), Some(&current.data)).map_err(NewtonError::Problem)?;
+            trial = match problem.evaluate(&(x + step * alpha), Some(&current.data)) {
+                Ok(t) => t,
+                Err(e) if alpha >= MIN_STEP_FRACTION && problem.trial_error_cuts_step(&e) => {
+                    alpha *= 0.5;
+                    record.line_search_cuts += 1;
+                    continue;
+                }
+                Err(e) => return Err(NewtonError::Problem(e)),
+            };
             if trial.residual.norm() < (1.0 - ARMIJO * alpha) * r_norm || (only_increment_left && residual_met(&trial)) {
                 failed_line_searches = 0;
                 break;

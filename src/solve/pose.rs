@@ -397,6 +397,13 @@ impl NewtonProblem<3> for PoseProblem<'_, '_> {
         })
     }
 
+    /// Off a sphere the contact moment enters the sharing, and a trial step that presses the head
+    /// too deep can ask more moment of the muscles than they have: that trial is cut, not the pose
+    /// given up (a sphere's sharing does not see the contact, so its runs are unchanged).
+    fn trial_error_cuts_step(&self, error: &PoseError) -> bool {
+        !self.input.head.shape.is_sphere() && matches!(error, PoseError::Sharing(SharingError::Infeasible { .. }))
+    }
+
     /// The head is pushed by r: let it move along r into the glenoid.
     fn fallback_step(&self, at: &Evaluation<3, PoseEvaluation>) -> Vector3<f64> {
         at.residual.normalize() * POSE_FALLBACK_STEP_MM
