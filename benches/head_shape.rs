@@ -2,7 +2,7 @@
 //! the default sweep (stress method, the implant's rim limit), each solved from the converged
 //! centre and contact set of the pose 10° before it, the glenoid's compliance already built (a
 //! warm pose of a sweep), with the closed-form 24 mm sphere and with a fine mesh of it (a
-//! level-6 icosphere STL, 81 920 triangles, edge 0.4 mm, through parry's BVH and the quadric
+//! level-6 icosphere STL, 81 920 triangles, mean edge 0.47 mm, through parry's BVH and the quadric
 //! patches; docs/MODEL.md §16). Both in one run; the figure to read is mesh / sphere (the issue
 //! asks at most 2). The BVH and patches are built once, outside the timed loop, as in a study.
 //! Run: `cargo bench --bench head_shape -- --sample-size 10 --warm-up-time 1 --measurement-time 5`.
@@ -13,7 +13,7 @@ use glenosim::contact::ContactSettings;
 use glenosim::input::stl::write_stl;
 use glenosim::input::triangle_surface::TriangleSurface;
 use glenosim::scenario::LoadedScenario;
-use glenosim::solve::pose::{solve_pose, PoseInput, PoseProfile, PoseSharing};
+use glenosim::solve::pose::{rigid_seat, solve_pose, PoseInput, PoseProfile, PoseSharing};
 use glenosim::solve::NewtonSettings;
 use glenosim::study::abduction::{setup, AbductionSetup};
 use glenosim::study::{prepare_implant, PreparedImplant};
@@ -32,7 +32,7 @@ fn case(text: &str, dir: &std::path::Path) -> Case {
 }
 
 /// Solves `ELEVATIONS_DEG` in order, each from the previous one's answer (the first from the
-/// seated head), returning each pose's converged centre and contact set.
+/// rigid seat), returning each pose's converged centre and contact set.
 fn sweep(case: &Case, compliance: &mut glenosim::contact::SurfaceCompliance, starts: Option<&[(Vector3<f64>, Vec<usize>)]>) -> Vec<(Vector3<f64>, Vec<usize>)> {
     let s = &case.setup;
     let kin = s.kinematics.as_ref().unwrap();
@@ -55,7 +55,8 @@ fn sweep(case: &Case, compliance: &mut glenosim::contact::SurfaceCompliance, sta
             co_contraction: &s.co_contraction,
             rim_check: None,
         };
-        let seated = (s.frame.seated_head_centre_mm(s.head_radius_mm) - s.frame.normal() * 0.02, Vec::new());
+        // The first pose from the rigid seat, as a study starts a pose without a predictor.
+        let seated = (rigid_seat(&input, s.frame.seated_head_centre_mm(s.head_radius_mm)).unwrap().head_centre_mm, Vec::new());
         let (start, warm) = match (starts, i) {
             (Some(st), i) if i > 0 => &st[i - 1],
             (None, i) if i > 0 => &out[i - 1],

@@ -125,7 +125,7 @@ fn pose_tangent_matches_finite_differences_with_an_ellipsoidal_head() {
     check_pose_tangent(&format!("{COARSE}{STRESS_ALONE}[implant]\nhead_semi_axes_mm = [23.0, 25.0, 24.0]\n"), false);
 }
 
-/// The same with a CAD head: a level-5 icosphere STL (edge 0.8 mm) through parry's BVH and the
+/// The same with a CAD head: a level-5 icosphere STL (mean edge 0.9 mm) through parry's BVH and the
 /// quadric patches, stretched 5 % supero–inferiorly (radii of curvature up to 26.5 mm, inside the 30 mm cavity) so that its contact moment is not zero.
 #[test]
 fn pose_tangent_matches_finite_differences_with_a_mesh_head() {
@@ -309,16 +309,7 @@ fn bad_study_input_is_an_error_before_solving() {
         ("[kinematics.rhythm]\nkind = \"csv\"\npath = \"rhythm.csv\"\n", &["rhythm.csv"]),
     ];
     for (i, (text, expected)) in cases.iter().enumerate() {
-        let scen = dir.join(format!("s{i}.toml"));
-        std::fs::write(&scen, text).unwrap();
-        let out = dir.join(format!("out{i}"));
-        let o = glenosim_command().arg("run").arg(&scen).arg("--out").arg(&out).output().unwrap();
-        let stderr = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "case {i}: {stderr}");
-        assert!(!out.exists(), "case {i}: output written");
-        for e in *expected {
-            assert!(stderr.contains(e), "case {i}: `{e}` not in: {stderr}");
-        }
+        common::assert_run_refused(&dir, i, text, expected);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -7,7 +7,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{glenosim_command, scenario};
+use common::scenario;
 use glenosim::contact::head_shape::icosphere;
 use glenosim::input::stl::write_stl;
 use glenosim::input::triangle_surface::TriangleSurface;
@@ -28,7 +28,7 @@ fn write_icosphere(path: &Path, r: f64, levels: usize, map: impl Fn([f64; 3]) ->
 /// the head moves over the glenoid and rotates with the humerus between them.
 const FEW_POSES: &str = "[mesh]\ncontact_size_mm = 0.6\n[kinematics]\nelevation_deg = { from = 30.0, to = 120.0, step = 30.0 }\n";
 
-/// The mesh of a sphere (level-6 icosphere, edge 0.4 mm, 81 920 triangles) and the ellipsoid
+/// The mesh of a sphere (level-6 icosphere, mean edge 0.47 mm, 81 920 triangles) and the ellipsoid
 /// with equal semi-axes reproduce the closed-form sphere over the poses: head translation within
 /// 0.05 mm, contact area and peak pressure within 2 % (the tolerances); the ellipsoid
 /// is the sphere to round-off and is held to 1e-6 mm and 1e-6 relative.
@@ -78,16 +78,7 @@ fn bad_head_meshes_are_refused_with_the_file_and_the_problem_named() {
         ("head_radius_mm = 24.0\nhead_semi_axes_mm = [24.0, 26.0, 24.0]", &["implant.head_semi_axes_mm", "not `head_radius_mm` and `head_semi_axes_mm`"]),
     ];
     for (i, (implant, expected)) in cases.iter().enumerate() {
-        let scen = dir.join(format!("s{i}.toml"));
-        std::fs::write(&scen, format!("[implant]\n{implant}\n")).unwrap();
-        let out = dir.join(format!("out{i}"));
-        let o = glenosim_command().arg("run").arg(&scen).arg("--out").arg(&out).output().unwrap();
-        let stderr = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "case {i}: {stderr}");
-        assert!(!out.exists(), "case {i}: output written");
-        for e in *expected {
-            assert!(stderr.contains(e), "case {i}: `{e}` not in: {stderr}");
-        }
+        common::assert_run_refused(&dir, i, &format!("[implant]\n{implant}\n"), expected);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

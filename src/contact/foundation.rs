@@ -61,21 +61,37 @@ pub fn solve_foundation_contact(
             continue;
         }
         let n = (x - head_centre_mm) / rho;
-        let spring = modulus_n_per_mm3 * surface.tributary_area_mm2[i];
-        let lambda = -spring * g0;
-        state.active.push(i);
-        state.node_force_n.push(lambda);
-        state.normals.push(n);
-        state.distances_mm.push(rho);
-        state.displacement_mm.push(Vector3::zeros());
-        state.energy_nmm += 0.5 * spring * g0 * g0;
-        state.energy_gradient_n += n * lambda;
-        state.dforce_dcentre.push(n * spring);
-        state.stiffness_n_per_mm += (n * n.transpose() + projector(&n) * (g0 / rho)) * spring;
-        state.max_displacement_mm = state.max_displacement_mm.max(-g0);
-        state.touches_rim |= surface.on_rim[i];
+        press_node(&mut state, surface, i, modulus_n_per_mm3, rho, g0, n, projector(&n) * (g0 / rho));
     }
     state
+}
+
+/// Adds penetrating node i (distance ρ to the centre, gap g⁰ < 0, normal n) to the foundation
+/// state; `curvature_times_gap` is g⁰W (g⁰Pᵢ/ρᵢ on a sphere), the second term of ∇²E.
+#[allow(clippy::too_many_arguments)]
+fn press_node(
+    state: &mut ContactState,
+    surface: &ArticularSurface,
+    i: usize,
+    modulus_n_per_mm3: f64,
+    rho: f64,
+    g0: f64,
+    n: Vector3<f64>,
+    curvature_times_gap: Matrix3<f64>,
+) {
+    let spring = modulus_n_per_mm3 * surface.tributary_area_mm2[i];
+    let lambda = -spring * g0;
+    state.active.push(i);
+    state.node_force_n.push(lambda);
+    state.normals.push(n);
+    state.distances_mm.push(rho);
+    state.displacement_mm.push(Vector3::zeros());
+    state.energy_nmm += 0.5 * spring * g0 * g0;
+    state.energy_gradient_n += n * lambda;
+    state.dforce_dcentre.push(n * spring);
+    state.stiffness_n_per_mm += (n * n.transpose() + curvature_times_gap) * spring;
+    state.max_displacement_mm = state.max_displacement_mm.max(-g0);
+    state.touches_rim |= surface.on_rim[i];
 }
 
 /// The foundation contact of a head of any shape: the sphere's closed form when it is one;
@@ -105,20 +121,7 @@ pub fn solve_foundation_contact_on(
         if g0 >= 0.0 {
             continue;
         }
-        let n = proj.normal;
-        let spring = modulus_n_per_mm3 * surface.tributary_area_mm2[i];
-        let lambda = -spring * g0;
-        state.active.push(i);
-        state.node_force_n.push(lambda);
-        state.normals.push(n);
-        state.distances_mm.push(rho);
-        state.displacement_mm.push(Vector3::zeros());
-        state.energy_nmm += 0.5 * spring * g0 * g0;
-        state.energy_gradient_n += n * lambda;
-        state.dforce_dcentre.push(n * spring);
-        state.stiffness_n_per_mm += (n * n.transpose() + proj.curvature_per_mm * g0) * spring;
-        state.max_displacement_mm = state.max_displacement_mm.max(-g0);
-        state.touches_rim |= surface.on_rim[i];
+        press_node(&mut state, surface, i, modulus_n_per_mm3, rho, g0, proj.normal, proj.curvature_per_mm * g0);
         curvature.push(proj.curvature_per_mm);
     }
     let positions = state.active.iter().map(|&i| surface.positions_mm[i]);

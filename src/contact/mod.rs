@@ -942,7 +942,7 @@ mod tests {
         assert!(err < 0.01, "moment {} vs (p − c) × F {} ({err:e})", state.moment_on_head_nmm, expected);
     }
 
-    /// A sphere mesh (level-6 icosphere, R 40 mm, edge 0.65 mm) through parry and the quadric
+    /// A sphere mesh (level-6 icosphere, R 40 mm, mean edge 0.8 mm) through parry and the quadric
     /// patches reproduces the closed-form sphere: contact force and peak node force within 0.5 %
     /// (the issue asks 2 %), the same contact nodes give the area.
     #[test]

@@ -42,6 +42,21 @@ pub fn glenosim<S: AsRef<OsStr>>(args: &[S]) -> Output {
     glenosim_command().args(args).output().unwrap()
 }
 
+/// `glenosim run` of scenario `text` (written as `dir/s<case>.toml`) is refused before anything is
+/// written: exit 2, no output directory, every string of `expected` in its stderr.
+pub fn assert_run_refused(dir: &std::path::Path, case: usize, text: &str, expected: &[&str]) {
+    let scen = dir.join(format!("s{case}.toml"));
+    std::fs::write(&scen, text).unwrap();
+    let out = dir.join(format!("out{case}"));
+    let o = glenosim_command().arg("run").arg(&scen).arg("--out").arg(&out).output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "case {case}: {stderr}");
+    assert!(!out.exists(), "case {case}: output written");
+    for e in expected {
+        assert!(stderr.contains(e), "case {case}: `{e}` not in: {stderr}");
+    }
+}
+
 /// What a run printed, stdout then stderr.
 pub fn output_text(o: &Output) -> String {
     format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
