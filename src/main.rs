@@ -88,6 +88,7 @@ fn check(path: &Path) -> ExitStatus {
             print!("{}", loaded.resolved_toml());
             if loaded.scenario.load.is_none() {
                 print!("{}", loaded.model_parameters_note());
+                print!("{}", loaded.run_time_defaults_note());
             }
             match glenosim::scenario::study::plan(&loaded) {
                 Ok(variants) if !variants.is_empty() => {

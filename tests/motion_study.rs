@@ -117,7 +117,8 @@ fn every_frame_of_a_motion_balances_from_poses_json_with_its_inertia() {
     let rows: String = (0..=40).map(|i| { let t = 1.0 + 0.075 * i as f64; format!("{t},{}\n", 0.3 + 0.2 * (2.0 * t).sin()) }).collect();
     std::fs::write(&emg, format!("time_s,deltoid_middle\n{rows}")).unwrap();
     let extra = format!("every = 25\nstart_s = 1.0\nend_s = 4.0\nemg_validation_file = {:?}\n", emg.display().to_string());
-    let (code, stderr, out) = run(&dir, &motion_scenario(&mot, &extra));
+    let text = format!("{}[output]\npressure_map_times_s = [2.0]\n", motion_scenario(&mot, &extra));
+    let (code, stderr, out) = run(&dir, &text);
     assert!(code == 0 || code == 3, "{stderr}");
     let poses: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("poses.json")).unwrap()).unwrap();
     let poses = poses["poses"].as_array().unwrap();
@@ -166,6 +167,16 @@ fn every_frame_of_a_motion_balances_from_poses_json_with_its_inertia() {
         // r_max is the largest over lags that include 0
         assert!(r.abs() <= 1.0 && r_max >= r - 1e-12 && r_max <= 1.0, "{agreement}");
     }
+    // joint force in BW: the subject's mass from the model's humerus, ulna and radius (Winter's 2.8 % + 1.6 %),
+    // not the arm with its 2 kg load over 5 %
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let model = OsimModel::from_file(&model_path()).unwrap();
+    let arm: f64 = ["humerus", "ulna", "radius"].iter().map(|b| model.body(b).unwrap().mass_kg).sum();
+    let bw = summary["body_weight_n"].as_f64().unwrap();
+    assert!((bw - arm / 0.044 * glenosim::geometry::GRAVITY_M_PER_S2).abs() < 1e-9 * bw, "{bw} N");
+    // the pressure map at the time asked for, titled by time and elevation
+    let svg = std::fs::read_to_string(out.join("figures/glenoid_pressure.svg")).unwrap();
+    assert!(svg.contains("stress, t = 2.00 s,"), "no map at 2.0 s");
     let sto = std::fs::read_to_string(out.join("forces_stress.sto")).unwrap();
     assert!(sto.starts_with("forces_stress\nversion=1\nnRows="), "{}", &sto[..60]);
     let _ = std::fs::remove_dir_all(&dir);
@@ -240,4 +251,7 @@ fn bad_motions_are_refused_naming_file_column_and_row() {
     // a phase outside the frames kept
     let phase = format!("{base}[[motion.phase]]\nname = \"late\"\nstart_s = 5.0\nend_s = 50.0\n");
     assert_bad("phase", &phase, Some(&abd21()), &["motion.phase[0]", "late"]);
+    // a pressure map at a time outside the frames kept
+    let late_map = format!("{base}[output]\npressure_map_times_s = [1.0, 50.0]\n");
+    assert_bad("map-time", &late_map, Some(&abd21()), &["output.pressure_map_times_s", "50 s", "outside"]);
 }

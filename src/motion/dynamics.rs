@@ -36,6 +36,21 @@ use crate::signal::filter::{derivative, low_pass_zero_lag, second_derivative};
 /// The segments of the free body the humerus carries, in the model's names.
 pub const ARM_SEGMENTS: [&str; 4] = ["humerus", "ulna", "radius", "hand"];
 
+/// Upper arm's and forearm's fractions of body mass, 0.028 and 0.016: Winter's anthropometric table
+/// (Dempster's cadaver data; `reference/arm_inertia.csv`, the source of the sweep's 0.050 arm).
+pub const UPPER_ARM_AND_FOREARM_MASS_FRACTION: f64 = 0.028 + 0.016;
+
+/// The subject's body mass estimated from a model's arm, kg: (m_humerus + m_ulna + m_radius) /
+/// (0.028 + 0.016) ([`UPPER_ARM_AND_FOREARM_MASS_FRACTION`]). A model of the thorax and one arm,
+/// such as the thoracoscapular model, holds no whole body whose masses could be summed (its
+/// bodies sum to 24.7 kg), and its scaled arm segments are the subject's; the hand is left out
+/// because a load held in the hand is often added to the hand body (the 2 kg model's hand is
+/// 2.411 kg). `None` when a segment is missing.
+pub fn body_mass_from_arm_kg(model: &super::OsimModel) -> Option<f64> {
+    let m = ["humerus", "ulna", "radius"].iter().map(|b| model.body(b).map(|b| b.mass_kg)).sum::<Option<f64>>()?;
+    Some(m / UPPER_ARM_AND_FOREARM_MASS_FRACTION)
+}
+
 /// Relative spread of the sampling interval accepted by the filter (a filter assumes a constant
 /// rate; IK output written with 4–6 decimals of time spreads by well under 1 %).
 const SAMPLING_SPREAD: f64 = 0.01;

@@ -7,9 +7,10 @@
 //! - `head_translation`: head-centre translation from the seated position (glenoid frame, mm),
 //!   AP and SI panels, one line per method;
 //! - `glenoid_pressure`: the glenoid face (articular surface projected on its AP–SI plane,
-//!   glenoid frame) coloured by contact pressure at chosen elevations (the converged pose
-//!   nearest each), one row per method, one colour scale for all panels, with the
-//!   head-centre trajectory (AP vs SI translation over the sweep, true scale) drawn on it.
+//!   glenoid frame) coloured by contact pressure at chosen elevations of a sweep or chosen times
+//!   of a motion ([`MapSelection`]: the converged pose nearest each), one row per method, one
+//!   colour scale for all panels, with the head-centre trajectory (AP vs SI translation over the
+//!   sweep or motion, true scale) drawn on it.
 //!
 //! A measured motion's figures are drawn over time instead of elevation, and add `muscle_power`
 //! (each unit's power P = −v·F over time), `work_per_phase` (positive and negative work per unit
@@ -89,11 +90,58 @@ impl Figure {
     }
 }
 
+/// Which poses the glenoid pressure maps show: each map the converged pose nearest one value.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MapSelection {
+    /// A sweep's arm elevations, degrees.
+    Elevations(Vec<f64>),
+    /// A motion's times, s, each with why it was chosen (e.g. "peak elevation"; empty when the
+    /// scenario gave it).
+    Times(Vec<(f64, String)>),
+}
+
+impl MapSelection {
+    fn values(&self) -> Vec<f64> {
+        match self {
+            Self::Elevations(a) => a.iter().copied().filter(|a| a.is_finite()).collect(),
+            Self::Times(t) => t.iter().map(|t| t.0).filter(|t| t.is_finite()).collect(),
+        }
+    }
+}
+
+/// The default times of a motion's pressure maps (`scenario::DEFAULT_PRESSURE_MAP_TIMES`): the
+/// frame of peak humerothoracic elevation and, per method, the converged frame of peak joint
+/// force; in time order, a time chosen twice given once with both reasons.
+pub fn default_map_times(result: &AbductionResult) -> Vec<(f64, String)> {
+    let mut chosen: Vec<(f64, String)> = Vec::new();
+    let peak = |poses: &mut dyn Iterator<Item = &PoseResult>, value: &dyn Fn(&PoseResult) -> f64| {
+        poses.filter(|p| p.time_s.is_some() && value(p).is_finite()).max_by(|a, b| value(a).total_cmp(&value(b))).and_then(|p| p.time_s)
+    };
+    if let Some(t) = peak(&mut result.poses.iter(), &|p| p.elevation_deg) {
+        chosen.push((t, "peak elevation".into()));
+    }
+    for &m in &result.methods {
+        let mut converged = result.poses.iter().filter(|p| p.method == m && p.status == PoseStatus::Converged);
+        if let Some(t) = peak(&mut converged, &|p| p.joint_force_n) {
+            chosen.push((t, format!("peak joint force, {m}")));
+        }
+    }
+    chosen.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut out: Vec<(f64, String)> = Vec::new();
+    for (t, why) in chosen {
+        match out.last_mut() {
+            Some(last) if last.0 == t => last.1 = format!("{}; {why}", last.1),
+            _ => out.push((t, why)),
+        }
+    }
+    out
+}
+
 /// Draws the figures of `result` (SVG in memory, nothing written). `surface` is the articular
 /// surface the study was solved on (its node order is that of `surface_pressure_mpa`);
-/// `angles_deg` are the elevations of the pressure maps.
-pub fn render_study_figures(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64]) -> io::Result<Vec<Figure>> {
-    plots(result, surface, angles_deg)
+/// `maps` chooses the poses of the pressure maps.
+pub fn render_study_figures(result: &AbductionResult, surface: &ArticularSurface, maps: &MapSelection) -> io::Result<Vec<Figure>> {
+    plots(result, surface, maps)
         .into_iter()
         .map(|(meta, plot)| Ok(Figure { svg: plot.svg().map_err(io::Error::other)?, stem: meta.0, title: meta.1, caption: meta.2 }))
         .collect()
@@ -101,10 +149,10 @@ pub fn render_study_figures(result: &AbductionResult, surface: &ArticularSurface
 
 /// Draws the figures of `result` and writes each as `<stem>.svg` and `<stem>.png` into `dir`
 /// (created if needed). Returns the figures (with their SVG text, for the report).
-pub fn write_study_figures(dir: &Path, result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64]) -> io::Result<Vec<Figure>> {
+pub fn write_study_figures(dir: &Path, result: &AbductionResult, surface: &ArticularSurface, maps: &MapSelection) -> io::Result<Vec<Figure>> {
     std::fs::create_dir_all(dir)?;
     let mut figures = Vec::new();
-    for ((stem, title, caption), plot) in plots(result, surface, angles_deg) {
+    for ((stem, title, caption), plot) in plots(result, surface, maps) {
         let svg = plot.svg().map_err(io::Error::other)?;
         write_atomic(&dir.join(format!("{stem}.svg")), svg.as_bytes())?;
         write_atomic(&dir.join(format!("{stem}.png")), &plot.png().map_err(io::Error::other)?)?;
@@ -298,19 +346,51 @@ pub(super) struct LineFigure {
     pub(super) no_data: String,
 }
 
-/// One pressure map panel: a method at the pose nearest a requested angle.
+/// One pressure map panel: a method at the pose nearest a requested elevation or time.
 struct Map {
     method: &'static str,
-    requested_deg: f64,
-    /// The converged pose drawn, if any: (elevation, pressure per surface node, translation AP/SI).
-    pose: Option<(f64, Vec<f64>, (f64, f64))>,
+    /// The elevation (°) or time (s) asked for.
+    requested: f64,
+    /// The converged pose drawn, if any.
+    pose: Option<MapPose>,
     /// Head translation (AP, SI) over the converged poses of the sweep, broken at others.
     trajectory: Vec<Vec<(f64, f64)>>,
+}
+
+/// The pose a pressure map draws.
+struct MapPose {
+    /// Its time (a motion's frame) and elevation, s and °.
+    time_s: Option<f64>,
+    elevation_deg: f64,
+    /// Pressure per surface node, MPa.
+    pressure_mpa: Vec<f64>,
+    /// Head translation (AP, SI), mm.
+    translation_mm: (f64, f64),
+}
+
+impl MapPose {
+    /// What the map was chosen by: the time of a motion's frame, the elevation of a sweep's pose.
+    fn chosen_by(&self) -> f64 {
+        self.time_s.unwrap_or(self.elevation_deg)
+    }
+
+    /// "t = 1.80 s, 67°" or "67°", with what was asked when the nearest pose is elsewhere.
+    fn label(&self, requested: f64) -> String {
+        let asked = (self.chosen_by() - requested).abs() > 1e-9;
+        match self.time_s {
+            Some(t) if asked => format!("t = {t:.2} s (asked {requested:.2} s), {:.0}°", self.elevation_deg),
+            Some(t) => format!("t = {t:.2} s, {:.0}°", self.elevation_deg),
+            None if asked => format!("{}° (asked {requested}°)", self.elevation_deg),
+            None => format!("{}°", self.elevation_deg),
+        }
+    }
 }
 
 pub(super) struct PressureFigure {
     title: String,
     note: String,
+    /// Maps chosen by time (a motion), not elevation.
+    by_time: bool,
     /// Surface node positions projected on the face (AP, SI), mm; triangles; rim loop.
     nodes: Vec<(f64, f64)>,
     faces: Vec<[usize; 3]>,
@@ -347,7 +427,7 @@ fn lines_of(result: &AbductionResult, value: &dyn Fn(&PoseResult) -> Option<f64>
 }
 
 /// The four figures with their (stem, title, caption).
-fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64]) -> Vec<((String, String, String), Plot)> {
+fn plots(result: &AbductionResult, surface: &ArticularSurface, maps: &MapSelection) -> Vec<((String, String, String), Plot)> {
     let legend: Vec<(String, RGBColor)> = method_colours(result).into_iter().map(|(m, c)| (m.to_string(), c)).collect();
     let lines_figure = |title: String, note: &str, panels: Vec<Panel>, grid: (usize, usize), panel_px: (u32, u32)| {
         Plot::Lines(LineFigure {
@@ -447,17 +527,26 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
     }
 
     // Glenoid pressure maps.
-    let pressure = pressure_figure(result, surface, angles_deg, note);
+    let pressure = pressure_figure(result, surface, maps, note);
+    let unit = if matches!(maps, MapSelection::Times(_)) { " s" } else { "°" };
     let drawn: Vec<String> = pressure
         .maps
         .iter()
         .map(|m| match &m.pose {
-            Some((e, _, _)) => format!("{} {}° → {e}°", m.method, m.requested_deg),
-            None => format!("{} {}° → none converged", m.method, m.requested_deg),
+            Some(p) => format!("{} {}{unit} → {}", m.method, m.requested, p.label(p.chosen_by())),
+            None => format!("{} {}{unit} → none converged", m.method, m.requested),
         })
         .collect();
+    let (nearest, over) = match maps {
+        MapSelection::Elevations(_) => ("the converged pose nearest the requested elevation".to_string(), "the sweep"),
+        MapSelection::Times(times) => {
+            let why: Vec<String> = times.iter().filter(|t| !t.1.is_empty()).map(|(t, why)| format!("{t:.2} s {why}")).collect();
+            let why = if why.is_empty() { String::new() } else { format!(", times chosen as {}", why.join(", ")) };
+            (format!("the converged frame nearest the requested time{why}"), "the motion")
+        }
+    };
     let caption = format!(
-        "Contact pressure (MPa) on the glenoid face: the articular surface projected on its AP–SI plane (glenoid frame, mm; viewed from the head, anterior to the right), each triangle coloured by the mean of its nodal pressures, grey where there is no contact; one colour scale (0–{:.2} MPa) for all panels. Each panel is the converged pose nearest the requested elevation (requested → drawn: {}). The black line is the head-centre translation (AP vs SI, true scale) over the converged poses of the sweep; the red dot the pose drawn. {long_note}",
+        "Contact pressure (MPa) on the glenoid face: the articular surface projected on its AP–SI plane (glenoid frame, mm; viewed from the head, anterior to the right), each triangle coloured by the mean of its nodal pressures, grey where there is no contact; one colour scale (0–{:.2} MPa) for all panels. Each panel is {nearest} (requested → drawn: {}). The black line is the head-centre translation (AP vs SI, true scale) over the converged poses of {over}; the red dot the pose drawn. {long_note}",
         pressure.max_pressure_mpa,
         drawn.join("; ")
     );
@@ -618,9 +707,11 @@ fn motion_plots(result: &AbductionResult, motion: &MotionResult, legend: &[(Stri
     out
 }
 
-fn pressure_figure(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64], note: String) -> PressureFigure {
+fn pressure_figure(result: &AbductionResult, surface: &ArticularSurface, selection: &MapSelection, note: String) -> PressureFigure {
     let nodes: Vec<(f64, f64)> = surface.positions_mm.iter().map(|p| (p.x, p.y)).collect();
-    let angles: Vec<f64> = angles_deg.iter().copied().filter(|a| a.is_finite()).collect();
+    let angles = selection.values();
+    let by_time = matches!(selection, MapSelection::Times(_));
+    let key = |p: &PoseResult| if by_time { p.time_s.unwrap_or(f64::NAN) } else { p.elevation_deg };
     let mut maps = Vec::new();
     for &method in &result.methods {
         let converged: Vec<&PoseResult> = result
@@ -633,13 +724,15 @@ fn pressure_figure(result: &AbductionResult, surface: &ArticularSurface, angles_
         // Both come from the same poses, so their segments pair up point for point.
         let trajectory: Vec<Vec<(f64, f64)>> = ap.iter().zip(&si).map(|(a, s)| a.iter().zip(s).map(|(a, s)| (a.1, s.1)).collect()).collect();
         for &angle in &angles {
-            let nearest = converged.iter().min_by(|a, b| (a.elevation_deg - angle).abs().total_cmp(&(b.elevation_deg - angle).abs()));
+            let nearest = converged.iter().filter(|p| key(p).is_finite()).min_by(|a, b| (key(a) - angle).abs().total_cmp(&(key(b) - angle).abs()));
             maps.push(Map {
                 method,
-                requested_deg: angle,
-                pose: nearest.map(|p| {
-                    let pressure = p.surface_pressure_mpa.iter().map(|v| if v.is_finite() { *v } else { 0.0 }).collect();
-                    (p.elevation_deg, pressure, (p.head_translation_mm[0], p.head_translation_mm[1]))
+                requested: angle,
+                pose: nearest.map(|p| MapPose {
+                    time_s: p.time_s,
+                    elevation_deg: p.elevation_deg,
+                    pressure_mpa: p.surface_pressure_mpa.iter().map(|v| if v.is_finite() { *v } else { 0.0 }).collect(),
+                    translation_mm: (p.head_translation_mm[0], p.head_translation_mm[1]),
                 }),
                 trajectory: trajectory.clone(),
             });
@@ -648,12 +741,13 @@ fn pressure_figure(result: &AbductionResult, surface: &ArticularSurface, angles_
     let max_pressure_mpa = maps
         .iter()
         .filter_map(|m| m.pose.as_ref())
-        .flat_map(|(_, p, _)| p.iter().copied())
+        .flat_map(|p| p.pressure_mpa.iter().copied())
         .fold(0.0_f64, f64::max);
     let (hx, hy) = nodes.iter().fold((0.0_f64, 0.0_f64), |(x, y), p| (x.max(p.0.abs()), y.max(p.1.abs())));
     PressureFigure {
         title: "Contact pressure on the glenoid face".into(),
         note,
+        by_time,
         rim: rim_loop(surface),
         faces: surface.faces.clone(),
         nodes,
@@ -1025,9 +1119,9 @@ where
     DB::ErrorType: 'static,
 {
     let title = match &map.pose {
-        Some((e, _, _)) if (e - map.requested_deg).abs() < 1e-9 => format!("{}, {e}°", map.method),
-        Some((e, _, _)) => format!("{}, {e}° (asked {}°)", map.method, map.requested_deg),
-        None => format!("{}, {}°", map.method, map.requested_deg),
+        Some(p) => format!("{}, {}", map.method, p.label(map.requested)),
+        None if f.by_time => format!("{}, t = {:.2} s", map.method, map.requested),
+        None => format!("{}, {}°", map.method, map.requested),
     };
     let (margin, x_lab, y_lab, title_px) = (8u32, 42u32, 54u32, 30u32);
     let (w, h) = area.dim_in_pixel();
@@ -1061,7 +1155,7 @@ where
     if f.rim.len() >= 3 {
         chart.draw_series(std::iter::once(Polygon::new(f.rim.clone(), NO_CONTACT.filled())))?;
     }
-    let Some((_, pressure, here)) = &map.pose else {
+    let Some(MapPose { pressure_mpa: pressure, translation_mm: here, .. }) = &map.pose else {
         chart.draw_series(std::iter::once(PathElement::new(outline, BLACK.stroke_width(1))))?;
         let (w, h) = area.dim_in_pixel();
         area.draw(&Text::new("no converged pose".to_string(), (w as i32 / 2 - 70, h as i32 / 2), text(18.0).color(&RGBColor(160, 0, 0))))?;
@@ -1321,13 +1415,50 @@ mod tests {
         let note = left_out_note(&r, true);
         assert!(note.contains("stress 1 of 6 (90°)") && note.contains("emg 1 of 6 (60°)"), "{note}");
         // The colour scale comes from converged poses only.
-        let fig = pressure_figure(&r, &surface, &[30.0, 60.0, 90.0, 120.0], String::new());
+        let fig = pressure_figure(&r, &surface, &MapSelection::Elevations(vec![30.0, 60.0, 90.0, 120.0]), String::new());
         assert!(fig.max_pressure_mpa > 0.0 && fig.max_pressure_mpa < 100.0, "{}", fig.max_pressure_mpa);
         // 90° for stress falls back to a neighbour (60° or 120°); 60° for emg to 30° or 90°.
-        let drawn: Vec<(&str, f64, Option<f64>)> = fig.maps.iter().map(|m| (m.method, m.requested_deg, m.pose.as_ref().map(|p| p.0))).collect();
+        let drawn: Vec<(&str, f64, Option<f64>)> = fig.maps.iter().map(|m| (m.method, m.requested, m.pose.as_ref().map(|p| p.elevation_deg))).collect();
         assert_eq!(drawn[2].2, Some(60.0), "{drawn:?}");
         assert_eq!(drawn[5].2, Some(30.0), "{drawn:?}");
         assert_eq!(fig.rim.len(), surface.on_rim.iter().filter(|&&r| r).count());
+    }
+
+    #[test]
+    fn a_motion_draws_its_maps_at_the_frames_nearest_the_times() {
+        let (_, surface) = mesh_and_surface();
+        let mut r = result(&surface);
+        // a raise and a lowering at t = 0, 0.5, …, 2.5 s: 90° is passed twice, so elevation cannot choose
+        let elevation = [0.0, 60.0, 120.0, 150.0, 90.0, 30.0];
+        for (i, p) in r.poses.iter_mut().enumerate() {
+            let k = i % 6;
+            p.time_s = Some(0.5 * k as f64);
+            p.elevation_deg = elevation[k];
+            // stress peaks at 2.0 s (its 1.5 s frame failed), emg at 1.5 s (its 1.0 s frame did not converge)
+            p.joint_force_n = match (p.method, k) {
+                ("stress", 4) => 600.0,
+                ("emg", 3) => 700.0,
+                _ => 100.0 * k as f64,
+            };
+        }
+        let times = default_map_times(&r);
+        assert_eq!(times, vec![(1.5, "peak elevation; peak joint force, emg".to_string()), (2.0, "peak joint force, stress".to_string())]);
+        let fig = pressure_figure(&r, &surface, &MapSelection::Times(vec![(1.6, String::new()), (2.0, String::new())]), String::new());
+        let drawn: Vec<(&str, f64, Option<f64>, String)> = fig
+            .maps
+            .iter()
+            .map(|m| (m.method, m.requested, m.pose.as_ref().and_then(|p| p.time_s), m.pose.as_ref().map_or(String::new(), |p| p.label(m.requested))))
+            .collect();
+        // stress at 1.6 s: its 1.5 s frame failed, the nearest converged is 2.0 s (90°), not 1.0 s
+        assert_eq!(drawn[0], ("stress", 1.6, Some(2.0), "t = 2.00 s (asked 1.60 s), 90°".to_string()));
+        assert_eq!(drawn[1].2, Some(2.0));
+        assert_eq!(drawn[2], ("emg", 1.6, Some(1.5), "t = 1.50 s (asked 1.60 s), 150°".to_string()));
+        assert_eq!(drawn[3].3, "t = 2.00 s, 90°");
+        assert!(fig.by_time && fig.cols == 2 && fig.rows == 2);
+        let figures = render_study_figures(&r, &surface, &MapSelection::Times(times)).unwrap();
+        let pressure = figures.iter().find(|f| f.stem == "glenoid_pressure").unwrap();
+        assert!(pressure.caption.contains("1.50 s peak elevation; peak joint force, emg"), "{}", pressure.caption);
+        assert!(pressure.svg.contains("stress, t = 2.00 s, 90°"), "the panel titles name time and elevation");
     }
 
     #[test]
@@ -1335,7 +1466,7 @@ mod tests {
         let (_, surface) = mesh_and_surface();
         let r = result(&surface);
         let dir = scratch_dir("figures");
-        let figures = write_study_figures(&dir, &r, &surface, &[30.0, 60.0, 90.0, 120.0]).unwrap();
+        let figures = write_study_figures(&dir, &r, &surface, &MapSelection::Elevations(vec![30.0, 60.0, 90.0, 120.0])).unwrap();
         let stems: Vec<&str> = figures.iter().map(|f| f.stem.as_str()).collect();
         assert_eq!(stems, ["muscle_forces", "joint_force", "head_translation", "glenoid_pressure"]);
         for f in &figures {
@@ -1366,7 +1497,7 @@ mod tests {
         for p in &mut r.poses {
             p.status = PoseStatus::Failed;
         }
-        let figures = render_study_figures(&r, &surface, &[90.0, f64::NAN]).unwrap();
+        let figures = render_study_figures(&r, &surface, &MapSelection::Elevations(vec![90.0, f64::NAN])).unwrap();
         assert_eq!(figures.len(), 4);
         assert!(figures[3].svg.contains("no converged pose"));
         assert!(figures.iter().all(|f| !f.svg.contains("NaN")));

@@ -146,13 +146,18 @@ pub fn write_abduction_outputs(
 ) -> std::io::Result<Vec<String>> {
     let (mesh, surface, body) = (&implant.mesh, &implant.surface, &implant.body);
     let mut written = write_abduction_study(dir, scenario_name, result)?;
-    let angles = &out.pressure_map_angles_deg;
+    // a sweep's maps by elevation, a motion's by time (the scenario's, or its peaks)
+    let maps = match (&result.motion, &out.pressure_map_times_s) {
+        (None, _) => figures::MapSelection::Elevations(out.pressure_map_angles_deg.clone()),
+        (Some(_), Some(times)) => figures::MapSelection::Times(times.iter().map(|&t| (t, String::new())).collect()),
+        (Some(_), None) => figures::MapSelection::Times(figures::default_map_times(result)),
+    };
     let drawn = if out.figures {
-        let f = figures::write_study_figures(&dir.join("figures"), result, surface, angles)?;
+        let f = figures::write_study_figures(&dir.join("figures"), result, surface, &maps)?;
         written.push(format!("figures/ ({} SVG + PNG)", f.len()));
         f
     } else if out.report {
-        figures::render_study_figures(result, surface, angles)?
+        figures::render_study_figures(result, surface, &maps)?
     } else {
         Vec::new()
     };

@@ -290,7 +290,7 @@ mod tests {
     fn report_is_one_self_contained_file_with_figures_table_and_failed_poses() {
         let (_, surface) = mesh_and_surface();
         let r = result(&surface);
-        let figures = render_study_figures(&r, &surface, &[30.0, 90.0]).unwrap();
+        let figures = render_study_figures(&r, &surface, &crate::output::figures::MapSelection::Elevations(vec![30.0, 90.0])).unwrap();
         let dir = scratch_dir("report");
         let name = write_report(&dir, "short <test>.toml", "[kinematics]\nelevation_deg = { from = 0.0, to = 150.0, step = 30.0 }\n", &r, &figures).unwrap();
         let html = std::fs::read_to_string(dir.join(&name)).unwrap();

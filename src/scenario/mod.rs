@@ -478,14 +478,31 @@ pub struct OutputSpec {
     /// Default false: each pose writes the whole glenoid volume (about 4 MB a pose on the
     /// default mesh, over a gigabyte for the default study), so it is asked for explicitly.
     pub paraview: bool,
-    /// Arm elevations (degrees) of the glenoid pressure maps; each map shows the converged
-    /// pose nearest the angle. Default [30, 60, 90, 120].
+    /// Arm elevations (degrees) of a sweep's glenoid pressure maps; each map shows the converged
+    /// pose nearest the angle. Default [30, 60, 90, 120]. Refused for a motion (an elevation is
+    /// passed twice there, raising and lowering): use `pressure_map_times_s`.
     pub pressure_map_angles_deg: Vec<f64>,
+    /// Times (s) of a motion's glenoid pressure maps; each map shows the converged frame nearest
+    /// the time. Default (`None`): the time of peak elevation and of each method's peak joint
+    /// force ([`DEFAULT_PRESSURE_MAP_TIMES`]). Refused for a sweep; checked against the motion's
+    /// frames before any solve.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pressure_map_times_s: Option<Vec<f64>>,
 }
+
+/// What a motion's pressure maps show when `[output] pressure_map_times_s` is not given.
+pub const DEFAULT_PRESSURE_MAP_TIMES: &str = "the frame of peak humerothoracic elevation and, per method, the frame of peak joint force";
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        Self { vtu: true, figures: true, report: true, paraview: false, pressure_map_angles_deg: vec![30.0, 60.0, 90.0, 120.0] }
+        Self {
+            vtu: true,
+            figures: true,
+            report: true,
+            paraview: false,
+            pressure_map_angles_deg: vec![30.0, 60.0, 90.0, 120.0],
+            pressure_map_times_s: None,
+        }
     }
 }
 
@@ -715,6 +732,30 @@ impl LoadedScenario {
                 }
             }
         }
+        let wrote_angles = self.raw.get("output").and_then(|o| o.get("pressure_map_angles_deg")).is_some();
+        match (&s.motion, &s.output.pressure_map_times_s) {
+            (None, Some(_)) => {
+                return Err(self.invalid(
+                    "output.pressure_map_times_s",
+                    "times of pressure maps belong to a measured motion ([motion]); a sweep's maps are chosen by `pressure_map_angles_deg`",
+                ))
+            }
+            (Some(_), _) if wrote_angles => {
+                return Err(self.invalid(
+                    "output.pressure_map_angles_deg",
+                    "a motion passes an elevation more than once (raising and lowering): choose its pressure maps by time, `pressure_map_times_s` (s)",
+                ))
+            }
+            (Some(_), Some(times)) => {
+                if times.is_empty() {
+                    return Err(self.invalid("output.pressure_map_times_s", "give at least one time (s), or leave the key out for the default"));
+                }
+                if let Some(t) = times.iter().find(|t| !t.is_finite()) {
+                    return Err(self.invalid("output.pressure_map_times_s", format!("must be finite times (s), got {t}")));
+                }
+            }
+            _ => {}
+        }
         if let Some(m) = &s.motion {
             m.check().map_err(|(key, message)| self.invalid(&key, message))?;
             if s.load.is_some() {
@@ -788,12 +829,35 @@ impl LoadedScenario {
         out
     }
 
+    /// What `glenosim check` says after the resolved TOML about a motion's defaults that come from
+    /// its files or its results (empty for a sweep or a contact study), as TOML comments.
+    pub fn run_time_defaults_note(&self) -> String {
+        let Some(m) = &self.scenario.motion else { return String::new() };
+        let mut out = String::from("\n# Defaults of the motion found at run time:\n");
+        if m.body_mass_kg.is_none() {
+            out += if m.model.is_some() {
+                "#   motion.body_mass_kg = (humerus + ulna + radius of the model) / (0.028 + 0.016) (Winter's upper-arm and forearm fractions of body mass)\n"
+            } else {
+                "#   motion.body_mass_kg = 75 (the sweep's 3.75 kg arm / 0.05; a CSV motion has no model)\n"
+            };
+        }
+        if self.scenario.output.pressure_map_times_s.is_none() {
+            out += &format!("#   output.pressure_map_times_s = {DEFAULT_PRESSURE_MAP_TIMES}\n");
+        }
+        out
+    }
+
     /// The resolved scenario as TOML (what `glenosim check` prints).
-    /// A motion's scenario has no `[kinematics]` (its poses come from the motion): not printed.
+    /// A motion's scenario has no `[kinematics]` (its poses come from the motion) and no
+    /// `pressure_map_angles_deg` (its maps are chosen by time): not printed.
     pub fn resolved_toml(&self) -> String {
         let tree = toml::Table::try_from(&self.scenario).map(|mut t| {
             if self.scenario.motion.is_some() {
                 t.remove("kinematics");
+                // a motion's maps are chosen by time
+                if let Some(toml::Value::Table(o)) = t.get_mut("output") {
+                    o.remove("pressure_map_angles_deg");
+                }
             }
             t
         });
@@ -952,12 +1016,38 @@ mod tests {
         assert!(LoadedScenario::from_str(&resolved, &path).is_ok());
         let e = LoadedScenario::from_str(&format!("{text}[kinematics]\narm_mass_kg = 3.0\n"), &path).unwrap_err().to_string();
         assert!(e.contains("[kinematics]") && e.contains("[motion]") && e.contains("test.toml"), "{e}");
-        for (extra, key) in [("every = 0\n", "motion.every"), ("filter_cutoff_hz = -1.0\n", "motion.filter_cutoff_hz"), ("hand_mass_kg = -2.0\n", "motion.hand_mass_kg")] {
+        for (extra, key) in [
+            ("every = 0\n", "motion.every"),
+            ("filter_cutoff_hz = -1.0\n", "motion.filter_cutoff_hz"),
+            ("hand_mass_kg = -2.0\n", "motion.hand_mass_kg"),
+            ("body_mass_kg = 0.0\n", "motion.body_mass_kg"),
+        ] {
             let e = LoadedScenario::from_str(&format!("{text}{extra}"), &path).unwrap_err().to_string();
             assert!(e.contains(key), "{extra}: {e}");
         }
         let e = LoadedScenario::from_str(&format!("{text}filter_hz = 6.0\n"), &path).unwrap_err().to_string();
         assert!(e.contains("unknown field `filter_hz`"), "{e}");
+        // the defaults found at run time are named by `glenosim check`
+        let note = s.run_time_defaults_note();
+        assert!(note.contains("motion.body_mass_kg = (humerus + ulna + radius") && note.contains("peak joint force"), "{note}");
+        assert!(parse("[kinematics]\n").unwrap().run_time_defaults_note().is_empty());
+    }
+
+    #[test]
+    fn pressure_maps_are_chosen_by_time_in_a_motion_and_by_elevation_in_a_sweep() {
+        let text = "[motion]\nfile = \"../data/thoracoscapular/ABD21.mot\"\nmodel = \"../data/thoracoscapular/TSM_subject_2kgWeight.osim\"\n";
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/test.toml");
+        let s = LoadedScenario::from_str(&format!("{text}[output]\npressure_map_times_s = [1.5, 3.0]\n"), &path).unwrap();
+        assert_eq!(s.scenario.output.pressure_map_times_s, Some(vec![1.5, 3.0]));
+        let resolved = s.resolved_toml();
+        assert!(resolved.contains("pressure_map_times_s") && !resolved.contains("pressure_map_angles_deg"), "{resolved}");
+        assert!(!s.run_time_defaults_note().contains("pressure_map_times_s"));
+        for (output, key) in [("pressure_map_angles_deg = [90.0]", "output.pressure_map_angles_deg"), ("pressure_map_times_s = []", "output.pressure_map_times_s")] {
+            let e = LoadedScenario::from_str(&format!("{text}[output]\n{output}\n"), &path).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains("test.toml"), "{output}: {e}");
+        }
+        let e = parse("[kinematics]\n[output]\npressure_map_times_s = [1.0]\n").unwrap_err().to_string();
+        assert!(e.contains("output.pressure_map_times_s") && e.contains("[motion]"), "{e}");
     }
 
     #[test]

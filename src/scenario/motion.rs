@@ -10,6 +10,7 @@
 //! # end_s = 3.0                                          # last time kept, s (default: the file's last)
 //! filter_cutoff_hz = 6.0                                 # low-pass of the coordinates before differentiation
 //! hand_mass_kg = 0.0                                     # a mass moving with the hand: weight and inertia
+//! # body_mass_kg = 64.0                                  # the subject's mass, for joint forces in BW (kg)
 //! phases = "split_at_peak_elevation"                     # or [[motion.phase]] tables:
 //! # [[motion.phase]]
 //! # name = "raise"
@@ -23,7 +24,9 @@
 //! Motor Control of Human Movement, 4th ed., §3.4: about 6 Hz for the
 //! kinematics of the limbs in everyday movements; [`DEFAULT_FILTER_CUTOFF_HZ`]), `hand_mass_kg = 0`, phases split at the
 //! frame of peak humerothoracic elevation (`raise` up to it, `lower` after it), no EMG
-//! validation, `emg_max_lag_s = 0.2` ([`DEFAULT_EMG_MAX_LAG_S`]). A scenario has
+//! validation, `emg_max_lag_s = 0.2` ([`DEFAULT_EMG_MAX_LAG_S`]), `body_mass_kg` estimated from the
+//! model's upper-arm and forearm bodies (`motion::dynamics::body_mass_from_arm_kg`; a `.csv` motion:
+//! the sweep's 75 kg). A scenario has
 //! `[kinematics]` or `[motion]`, not both. A `.csv` motion of ISB angles has no model, so no
 //! segment inertia: its loads are the sweep's (the straight arm's weight, [`CSV_ARM_MASS_KG`])
 //! plus the hand mass's weight, quasi-static.
@@ -66,6 +69,12 @@ pub struct MotionConfig {
     /// already has its 2 kg in the hand body: leave this at 0 with it.)
     #[serde(default)]
     pub hand_mass_kg: f64,
+    /// The subject's body mass, kg: the BW of joint forces in body weights. Default: estimated from
+    /// the model's humerus, ulna and radius as fractions of body mass (Winter's tables; the hand is
+    /// left out because a hand load is often put into the hand body, as in the 2 kg model), or for
+    /// a `.csv` motion the sweep's 3.75 kg arm / 0.05 = 75 kg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub body_mass_kg: Option<f64>,
     /// How the motion is cut into phases for the work: `split_at_peak_elevation` (the default when
     /// no `[[motion.phase]]` is given).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -135,6 +144,11 @@ impl MotionConfig {
         }
         if !(self.hand_mass_kg.is_finite() && self.hand_mass_kg >= 0.0) {
             return bad("hand_mass_kg", format!("must be a finite mass ≥ 0 (kg), got {}", self.hand_mass_kg));
+        }
+        if let Some(m) = self.body_mass_kg {
+            if !(m.is_finite() && m > 0.0) {
+                return bad("body_mass_kg", format!("must be a positive mass (kg), got {m}"));
+            }
         }
         for (key, v) in [("start_s", self.start_s), ("end_s", self.end_s)] {
             if v.is_some_and(|v| !v.is_finite()) {

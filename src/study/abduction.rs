@@ -9,8 +9,9 @@
 //!
 //! Reported per pose (glenoid frame for translations and contact, scapula frame for forces):
 //! head translation t = Qᵀ(c − c₀) relative to the seated head c₀ (AP = tₓ, SI = t_y,
-//! normal = t_z), joint force |F_c| in N and in body weights (BW = arm mass / 0.050 · g,
-//! the arm being 5.0 % of body mass: Winter 2005, `reference/arm_inertia.csv`).
+//! normal = t_z), joint force |F_c| in N and in body weights (a sweep: BW = arm mass / 0.050 · g,
+//! the arm being 5.0 % of body mass: Winter 2005, `reference/arm_inertia.csv`; a motion: its
+//! `[motion] body_mass_kg` or the estimate from its model's arm, `study::motion`).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -205,7 +206,8 @@ pub struct AbductionSetup {
     pub kinematics: Option<Kinematics>,
     /// The measured motion (`[motion]`): times, the arm's dynamics, phases.
     pub motion: Option<super::motion::MotionSetup>,
-    /// Body weight for the joint force in BW: the arm's mass / [`ARM_MASS_FRACTION`] · g, N.
+    /// Body weight for the joint force in BW, N: a sweep's arm mass / [`ARM_MASS_FRACTION`] · g; a
+    /// motion's body mass · g (`motion::MotionSetup::body_mass_kg`).
     pub body_weight_n: f64,
     pub emg: Option<EmgTable>,
     /// Minimum activations by unit (the scenario's co-contraction assumptions) and EMG bound factors.
@@ -221,7 +223,7 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     let file = loaded.path.display().to_string();
     let units =
         muscle_units(&s.muscles, &s.muscle).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
-    let (kinematics, motion, poses, arm_mass_kg) = match &s.motion {
+    let (kinematics, motion, poses, body_weight_n) = match &s.motion {
         None => {
             let kinematics = s
                 .kinematics
@@ -237,16 +239,15 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
                     time_s: None,
                 })
                 .collect();
-            let mass = kinematics.arm_mass_kg;
-            (Some(kinematics), None, poses, mass)
+            let body_weight_n = kinematics.arm_mass_kg / ARM_MASS_FRACTION * GRAVITY_M_PER_S2;
+            (Some(kinematics), None, poses, body_weight_n)
         }
         Some(config) => {
             let (motion, poses) = super::motion::setup(loaded, config, &units)?;
-            let mass = motion.arm_mass_kg;
-            (None, Some(motion), poses, mass)
+            let body_weight_n = motion.body_mass_kg * GRAVITY_M_PER_S2;
+            (None, Some(motion), poses, body_weight_n)
         }
     };
-    let body_weight_n = arm_mass_kg / ARM_MASS_FRACTION * GRAVITY_M_PER_S2;
     let frame = GlenoidFrame::new(s.implant.version_deg, s.implant.inclination_deg)
         .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let rim = ImplantRim { glenoid_radius_mm: s.implant.glenoid_radius_mm, rim_si_mm: s.implant.rim_si_mm, rim_ap_mm: s.implant.rim_ap_mm };

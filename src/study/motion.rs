@@ -19,7 +19,7 @@
 
 use nalgebra::Vector3;
 
-use crate::motion::dynamics::{filtered_motion, ArmDynamics};
+use crate::motion::dynamics::{body_mass_from_arm_kg, filtered_motion, ArmDynamics, UPPER_ARM_AND_FOREARM_MASS_FRACTION};
 use crate::motion::storage::{CoordinateTable, StorageTable};
 use crate::motion::{load_motion, FrameSelection, ModelKinematics, OsimModel};
 use crate::muscle::arm_load::ArmLoads;
@@ -32,7 +32,7 @@ use crate::signal::agreement::{max_cross_correlation, pearson_r};
 use crate::signal::work::{muscle_power_w, phases_split_at_peak, work_by_phase, Phase, PhaseWork};
 use crate::input::emg_time_table::EmgTimeSeries;
 
-use super::abduction::{PoseResult, PoseStatus, StudyPose};
+use super::abduction::{PoseResult, PoseStatus, StudyPose, ARM_MASS_FRACTION};
 use super::StudyError;
 
 /// The checked motion of a study.
@@ -48,6 +48,9 @@ pub struct MotionSetup {
     pub phases: Vec<Phase>,
     /// Mass the humerus carries (segments + hand mass), kg.
     pub arm_mass_kg: f64,
+    /// The subject's body mass, kg (the BW of joint forces), and where it comes from.
+    pub body_mass_kg: f64,
+    pub body_mass_source: String,
     /// Measured EMG at the kept frames, for validation only.
     pub emg: Option<EmgTimeSeries>,
     /// Lag window of r_max, s.
@@ -62,7 +65,7 @@ pub fn setup(loaded: &LoadedScenario, config: &MotionConfig, units: &[MuscleUnit
     let model = config.model.as_ref().map(|m| loaded.resolve(m));
     let selection = FrameSelection { every: config.every, start_s: config.start_s, end_s: config.end_s };
     let ext = file.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    let (name, frames, dynamics) = match (ext.as_str(), &model) {
+    let (name, frames, dynamics, model_body_mass_kg) = match (ext.as_str(), &model) {
         ("mot" | "sto", Some(model)) => {
             let kin = ModelKinematics::new(OsimModel::from_file(model).map_err(|e| input("motion.model", &e))?)
                 .map_err(|e| input("motion.model", &e))?;
@@ -70,12 +73,12 @@ pub fn setup(loaded: &LoadedScenario, config: &MotionConfig, units: &[MuscleUnit
             let all = CoordinateTable::for_model(&table, &kin.model).map_err(|e| input("motion.file", &e))?;
             let (motion, dynamics) = filtered_motion(&all, &kin, &selection, config.filter_cutoff_hz, config.hand_mass_kg)
                 .map_err(|e| input("motion.file", &e))?;
-            (motion.file, motion.frames, dynamics)
+            (motion.file, motion.frames, dynamics, body_mass_from_arm_kg(&kin.model))
         }
         _ => {
             // a CSV of ISB angles, or a file `load_motion` refuses with its own message
             let motion = load_motion(&file, model.as_deref(), &selection).map_err(|e| input("motion.file", &e))?;
-            (motion.file, motion.frames, Vec::new())
+            (motion.file, motion.frames, Vec::new(), None)
         }
     };
     let times_s: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
@@ -93,6 +96,11 @@ pub fn setup(loaded: &LoadedScenario, config: &MotionConfig, units: &[MuscleUnit
         })
         .collect();
     let arm_mass_kg = dynamics.first().map_or(CSV_ARM_MASS_KG + config.hand_mass_kg, ArmDynamics::mass_kg);
+    let (body_mass_kg, body_mass_source) = match (config.body_mass_kg, model_body_mass_kg) {
+        (Some(m), _) => (m, "[motion] body_mass_kg".to_string()),
+        (None, Some(m)) => (m, format!("the model's humerus, ulna and radius / {UPPER_ARM_AND_FOREARM_MASS_FRACTION} (Winter's fractions)")),
+        (None, None) => (CSV_ARM_MASS_KG / ARM_MASS_FRACTION, format!("the sweep's {CSV_ARM_MASS_KG} kg arm / {ARM_MASS_FRACTION} (no model)")),
+    };
     let (t0, t1) = (times_s[0], *times_s.last().expect("a selection keeps at least one frame"));
     let phases = if config.phase.is_empty() {
         if times_s.len() < 2 {
@@ -111,6 +119,11 @@ pub fn setup(loaded: &LoadedScenario, config: &MotionConfig, units: &[MuscleUnit
         }
         config.phase.iter().map(|p| Phase { name: p.name.clone(), start_s: p.start_s, end_s: p.end_s }).collect()
     };
+    if let Some(times) = &loaded.scenario.output.pressure_map_times_s {
+        if let Some(t) = times.iter().find(|&&t| t < t0 || t > t1) {
+            return Err(input("output.pressure_map_times_s", &format!("{t} s lies outside the frames kept ({t0} s to {t1} s)")));
+        }
+    }
     let emg = match &config.emg_validation_file {
         Some(path) => {
             let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
@@ -119,7 +132,18 @@ pub fn setup(loaded: &LoadedScenario, config: &MotionConfig, units: &[MuscleUnit
         }
         None => None,
     };
-    Ok((MotionSetup { file: name, times_s, dynamics, phases, arm_mass_kg, emg, emg_max_lag_s: config.emg_max_lag_s }, poses))
+    let setup = MotionSetup {
+        file: name,
+        times_s,
+        dynamics,
+        phases,
+        arm_mass_kg,
+        body_mass_kg,
+        body_mass_source,
+        emg,
+        emg_max_lag_s: config.emg_max_lag_s,
+    };
+    Ok((setup, poses))
 }
 
 /// Power and work of one muscle under one method.
