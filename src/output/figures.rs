@@ -546,9 +546,10 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, maps: &MapSelecti
         }
     };
     let caption = format!(
-        "Contact pressure (MPa) on the glenoid face: the articular surface projected on its AP–SI plane (glenoid frame, mm; viewed from the head, anterior to the right), each triangle coloured by the mean of its nodal pressures, grey where there is no contact; one colour scale (0–{:.2} MPa) for all panels. Each panel is {nearest} (requested → drawn: {}). The black line is the head-centre translation (AP vs SI, true scale) over the converged poses of {over}; the red dot the pose drawn. {long_note}",
+        "Contact pressure (MPa) on the glenoid face: the articular surface projected on its AP–SI plane (glenoid frame, mm; viewed from the head, anterior to the right), each triangle coloured by the mean of its nodal pressures, grey where there is no contact; one colour scale (0–{:.2} MPa) for all panels. Each panel is {nearest} (requested → drawn: {}). The black line is the head-centre translation (AP vs SI, true scale) over the converged poses of {over}; the red dot the {} drawn. {long_note}",
         pressure.max_pressure_mpa,
-        drawn.join("; ")
+        drawn.join("; "),
+        if matches!(maps, MapSelection::Times(_)) { "frame" } else { "pose" }
     );
     out.push((("glenoid_pressure".to_string(), pressure.title.clone(), caption), Plot::Pressure(pressure)));
     out
@@ -882,9 +883,10 @@ impl Plot {
                 let (header, body) = root.split_vertically(HEADER_PX as i32 + dy);
                 draw_header(&header, &f.title, &f.note, (&[], ""), 1.0)?;
                 header.draw(&PathElement::new(vec![(16, 80 + dy), (52, 80 + dy)], BLACK.stroke_width(2)))?;
-                header.draw(&Text::new("head-centre translation AP vs SI over the sweep (mm, true scale)".to_string(), (60, 70 + dy), text(17.0)))?;
+                let (over, drawn) = if f.by_time { ("the motion", "the frame drawn") } else { ("the sweep", "the pose drawn") };
+                header.draw(&Text::new(format!("head-centre translation AP vs SI over {over} (mm, true scale)"), (60, 70 + dy), text(17.0)))?;
                 header.draw(&Circle::new((620, 80 + dy), 5, RGBColor(220, 20, 30).filled()))?;
-                header.draw(&Text::new("the pose drawn".to_string(), (632, 70 + dy), text(17.0)))?;
+                header.draw(&Text::new(drawn.to_string(), (632, 70 + dy), text(17.0)))?;
                 draw_pressure(&body, f)
             }
         }
