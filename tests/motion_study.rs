@@ -174,6 +174,7 @@ fn every_frame_of_a_motion_balances_from_poses_json_with_its_inertia() {
     let arm: f64 = ["humerus", "ulna", "radius"].iter().map(|b| model.body(b).unwrap().mass_kg).sum();
     let bw = summary["body_weight_n"].as_f64().unwrap();
     assert!((bw - arm / 0.044 * glenosim::geometry::GRAVITY_M_PER_S2).abs() < 1e-9 * bw, "{bw} N");
+    assert!(summary["motion"]["body_mass_source"].as_str().unwrap().contains("humerus, ulna and radius"), "{}", summary["motion"]);
     // the pressure map at the time asked for, titled by time and elevation
     let svg = std::fs::read_to_string(out.join("figures/glenoid_pressure.svg")).unwrap();
     assert!(svg.contains("stress, t = 2.00 s,"), "no map at 2.0 s");

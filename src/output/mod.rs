@@ -107,6 +107,8 @@ pub fn write_abduction_study(dir: &Path, scenario: &str, result: &AbductionResul
             "frames": m.times_s.len(),
             "time_range_s": [m.times_s.first(), m.times_s.last()],
             "phases": m.phases.iter().map(|p| serde_json::json!({"name": p.name, "start_s": p.start_s, "end_s": p.end_s})).collect::<Vec<_>>(),
+            "body_mass_kg": m.body_mass_kg,
+            "body_mass_source": m.body_mass_source,
         })),
         "all_converged": result.all_converged(),
         "body_weight_n": result.body_weight_n,

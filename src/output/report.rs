@@ -39,7 +39,8 @@ pub fn write_report(dir: &Path, scenario_name: &str, scenario_toml: &str, result
 /// The report as HTML text.
 pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionResult, figures: &[Figure]) -> String {
     let mut h = String::with_capacity(64 * 1024 + figures.iter().map(|f| f.svg.len()).sum::<usize>());
-    open_page(&mut h, &format!("glenosim abduction study: {scenario_name}"));
+    let kind = if result.motion.is_some() { "motion" } else { "abduction" };
+    open_page(&mut h, &format!("glenosim {kind} study: {scenario_name}"));
     let n_poses = result.poses.len() / result.methods.len().max(1);
     let bad: Vec<_> = result.poses.iter().filter(|p| p.status != PoseStatus::Converged).collect();
     let status = if bad.is_empty() {
@@ -61,6 +62,9 @@ pub fn report_html(scenario_name: &str, scenario_toml: &str, result: &AbductionR
         result.compliance_solves
     );
     let _ = writeln!(h, "<p>Profile (README, “Reading the profile”): {}.</p>", escape_markup(&result.profile.describe()));
+    if let Some(m) = &result.motion {
+        let _ = writeln!(h, "<p>{}</p>", escape_markup(&motion_line(result, m)));
+    }
 
     h.push_str("<h2>Summary per method</h2>\n<p>Over converged poses; glenoid frame for translations (AP + anterior, SI + superior). <em>Stability active</em>: converged poses where the stability limit (a cone or rim facet, or the soft penalty) sets the forces, so that their translation is held by the constraint, not predicted by the muscles alone.</p>\n<table>\n<tr><th class=\"l\">method</th><th>poses</th><th>converged</th><th>not converged</th><th>infeasible</th><th>failed</th><th>stability active</th><th>peak joint force (N)</th><th>peak (BW)</th><th>at (°)</th><th>AP range (mm)</th><th>SI range (mm)</th><th>peak pressure (MPa)</th><th>at (°)</th><th>at ≈90°: elevation (°), force (N), area (mm²), peak pressure (MPa)</th></tr>\n");
     for m in method_summaries(result) {
@@ -236,6 +240,33 @@ fn figures_section(h: &mut String, figures: &[Figure]) {
 /// The SVG element of a figure, without any XML declaration before it.
 fn inline_svg(svg: &str) -> &str {
     svg.find("<svg").map(|i| &svg[i..]).unwrap_or("")
+}
+
+/// A motion's frames, phases, body mass and each method's peak joint force by time (the summary
+/// table gives elevations, which a motion passes twice).
+fn motion_line(result: &AbductionResult, m: &crate::study::motion::MotionResult) -> String {
+    let (t0, t1) = (m.times_s.first().copied().unwrap_or(f64::NAN), m.times_s.last().copied().unwrap_or(f64::NAN));
+    let phases: Vec<String> = m.phases.iter().map(|p| format!("{} {:.2}–{:.2} s", p.name, p.start_s, p.end_s)).collect();
+    let peaks: Vec<String> = result
+        .methods
+        .iter()
+        .filter_map(|&method| {
+            let peak = result
+                .poses
+                .iter()
+                .filter(|p| p.method == method && p.status == PoseStatus::Converged && p.joint_force_n.is_finite())
+                .max_by(|a, b| a.joint_force_n.total_cmp(&b.joint_force_n))?;
+            Some(format!("{method} {:.0} N at {:.2} s ({:.0}°)", peak.joint_force_n, peak.time_s.unwrap_or(f64::NAN), peak.elevation_deg))
+        })
+        .collect();
+    format!(
+        "Motion: {} frames, {t0:.2}–{t1:.2} s; phases {}; body mass {:.2} kg ({}); peak joint force {}.",
+        m.times_s.len(),
+        phases.join(", "),
+        m.body_mass_kg,
+        m.body_mass_source,
+        peaks.join("; ")
+    )
 }
 
 fn num(v: f64, decimals: usize) -> String {

@@ -170,6 +170,9 @@ pub struct MotionResult {
     pub emg_agreement: Vec<EmgAgreement>,
     /// Lag window of r_max, s.
     pub emg_max_lag_s: f64,
+    /// The subject's body mass (the BW of joint forces), kg, and where it comes from.
+    pub body_mass_kg: f64,
+    pub body_mass_source: String,
 }
 
 /// How one unit's model activation agrees with its measured EMG under one method.
@@ -278,5 +281,7 @@ pub fn muscle_work(
         work,
         emg_agreement,
         emg_max_lag_s: motion.emg_max_lag_s,
+        body_mass_kg: motion.body_mass_kg,
+        body_mass_source: motion.body_mass_source.clone(),
     })
 }
