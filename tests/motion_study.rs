@@ -256,3 +256,26 @@ fn bad_motions_are_refused_naming_file_column_and_row() {
     let late_map = format!("{base}[output]\npressure_map_times_s = [1.0, 50.0]\n");
     assert_bad("map-time", &late_map, Some(&abd21()), &["output.pressure_map_times_s", "50 s", "outside"]);
 }
+
+#[test]
+fn body_weight_of_a_motion_is_the_given_mass_or_the_estimate_from_the_model_arm() {
+    let mot = repo_path("data/thoracoscapular/ABD21.mot");
+    let dir = scratch("body-mass");
+    let scenario = dir.join("scenario.toml");
+    let bw = |extra: &str| {
+        let text = motion_scenario(&mot, &format!("every = 50\n{extra}"));
+        let loaded = glenosim::scenario::LoadedScenario::from_str(&text, &scenario).unwrap();
+        let setup = glenosim::study::abduction::setup(&loaded).unwrap();
+        (setup.body_weight_n, setup.motion.unwrap().body_mass_source)
+    };
+    let g = glenosim::geometry::GRAVITY_M_PER_S2;
+    let (given, source) = bw("body_mass_kg = 70.0");
+    assert!((given - 70.0 * g).abs() < 1e-9, "{given}");
+    assert_eq!(source, "[motion] body_mass_kg");
+    // the shared model's humerus 1.765 kg, ulna 0.866 kg, radius 0.183 kg over Winter's 0.028 + 0.016:
+    // 63.96 kg, whatever the 2 kg in its hand body
+    let (estimated, source) = bw("");
+    assert!((estimated / g - 63.964).abs() < 1e-3, "{} kg", estimated / g);
+    assert!(source.contains("humerus, ulna and radius"), "{source}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
