@@ -117,7 +117,8 @@ fn every_frame_of_a_motion_balances_from_poses_json_with_its_inertia() {
     let rows: String = (0..=40).map(|i| { let t = 1.0 + 0.075 * i as f64; format!("{t},{}\n", 0.3 + 0.2 * (2.0 * t).sin()) }).collect();
     std::fs::write(&emg, format!("time_s,deltoid_middle\n{rows}")).unwrap();
     let extra = format!("every = 25\nstart_s = 1.0\nend_s = 4.0\nemg_validation_file = {:?}\n", emg.display().to_string());
-    let (code, stderr, out) = run(&dir, &motion_scenario(&mot, &extra));
+    let text = format!("{}[output]\npressure_map_times_s = [2.0]\n", motion_scenario(&mot, &extra));
+    let (code, stderr, out) = run(&dir, &text);
     assert!(code == 0 || code == 3, "{stderr}");
     let poses: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("poses.json")).unwrap()).unwrap();
     let poses = poses["poses"].as_array().unwrap();
@@ -166,6 +167,17 @@ fn every_frame_of_a_motion_balances_from_poses_json_with_its_inertia() {
         // r_max is the largest over lags that include 0
         assert!(r.abs() <= 1.0 && r_max >= r - 1e-12 && r_max <= 1.0, "{agreement}");
     }
+    // joint force in BW: the subject's mass from the model's humerus, ulna and radius (Winter's 2.8 % + 1.6 %),
+    // not the arm with its 2 kg load over 5 %
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let model = OsimModel::from_file(&model_path()).unwrap();
+    let arm: f64 = ["humerus", "ulna", "radius"].iter().map(|b| model.body(b).unwrap().mass_kg).sum();
+    let bw = summary["body_weight_n"].as_f64().unwrap();
+    assert!((bw - arm / 0.044 * glenosim::geometry::GRAVITY_M_PER_S2).abs() < 1e-9 * bw, "{bw} N");
+    assert!(summary["motion"]["body_mass_source"].as_str().unwrap().contains("humerus, ulna and radius"), "{}", summary["motion"]);
+    // the pressure map at the time asked for, titled by time and elevation
+    let svg = std::fs::read_to_string(out.join("figures/glenoid_pressure.svg")).unwrap();
+    assert!(svg.contains("stress, t = 2.00 s,"), "no map at 2.0 s");
     let sto = std::fs::read_to_string(out.join("forces_stress.sto")).unwrap();
     assert!(sto.starts_with("forces_stress\nversion=1\nnRows="), "{}", &sto[..60]);
     let _ = std::fs::remove_dir_all(&dir);
@@ -240,4 +252,30 @@ fn bad_motions_are_refused_naming_file_column_and_row() {
     // a phase outside the frames kept
     let phase = format!("{base}[[motion.phase]]\nname = \"late\"\nstart_s = 5.0\nend_s = 50.0\n");
     assert_bad("phase", &phase, Some(&abd21()), &["motion.phase[0]", "late"]);
+    // a pressure map at a time outside the frames kept
+    let late_map = format!("{base}[output]\npressure_map_times_s = [1.0, 50.0]\n");
+    assert_bad("map-time", &late_map, Some(&abd21()), &["output.pressure_map_times_s", "50 s", "outside"]);
+}
+
+#[test]
+fn body_weight_of_a_motion_is_the_given_mass_or_the_estimate_from_the_model_arm() {
+    let mot = repo_path("data/thoracoscapular/ABD21.mot");
+    let dir = scratch("body-mass");
+    let scenario = dir.join("scenario.toml");
+    let bw = |extra: &str| {
+        let text = motion_scenario(&mot, &format!("every = 50\n{extra}"));
+        let loaded = glenosim::scenario::LoadedScenario::from_str(&text, &scenario).unwrap();
+        let setup = glenosim::study::abduction::setup(&loaded).unwrap();
+        (setup.body_weight_n, setup.motion.unwrap().body_mass_source)
+    };
+    let g = glenosim::geometry::GRAVITY_M_PER_S2;
+    let (given, source) = bw("body_mass_kg = 70.0");
+    assert!((given - 70.0 * g).abs() < 1e-9, "{given}");
+    assert_eq!(source, "[motion] body_mass_kg");
+    // the shared model's humerus 1.765 kg, ulna 0.866 kg, radius 0.183 kg over Winter's 0.028 + 0.016:
+    // 63.96 kg, whatever the 2 kg in its hand body
+    let (estimated, source) = bw("");
+    assert!((estimated / g - 63.964).abs() < 1e-3, "{} kg", estimated / g);
+    assert!(source.contains("humerus, ulna and radius"), "{source}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
