@@ -1,7 +1,7 @@
 //! Cost of a warm pose with a mesh head against the sphere (issue 11 part 7): the same poses of
 //! the default sweep (stress method, the implant's rim limit), each solved from the converged
-//! centre and contact set of the pose 10° before it, the glenoid's compliance already built (a
-//! warm pose of a sweep), with the closed-form 24 mm sphere and with a fine mesh of it (a
+//! centre and contact set of the pose 1° before it (the default sweep's step), the glenoid's
+//! compliance already built (a warm pose of a sweep: five timed poses, 61–65°), with the closed-form 24 mm sphere and with a fine mesh of it (a
 //! level-6 icosphere STL, 81 920 triangles, mean edge 0.47 mm, through parry's BVH and the quadric
 //! patches; docs/MODEL.md §16). Both in one run; the figure to read is mesh / sphere (the issue
 //! asks at most 2). The BVH and patches are built once, outside the timed loop, as in a study.
@@ -19,7 +19,8 @@ use glenosim::study::abduction::{setup, AbductionSetup};
 use glenosim::study::{prepare_implant, PreparedImplant};
 use nalgebra::Vector3;
 
-const ELEVATIONS_DEG: [f64; 5] = [40.0, 50.0, 60.0, 70.0, 80.0];
+/// Six poses 1° apart, the default sweep's step: the last five are timed, each warm from the one before.
+const ELEVATIONS_DEG: [f64; 6] = [60.0, 61.0, 62.0, 63.0, 64.0, 65.0];
 
 struct Case {
     setup: AbductionSetup,
@@ -40,6 +41,11 @@ fn sweep(case: &Case, compliance: &mut glenosim::contact::SurfaceCompliance, sta
     let (settings, newton) = (ContactSettings::default(), NewtonSettings::default());
     let mut out: Vec<(Vector3<f64>, Vec<usize>)> = Vec::new();
     for (i, &elevation) in ELEVATIONS_DEG.iter().enumerate() {
+        // Timed runs solve the poses after the first, each warm from the one before.
+        if let (Some(st), 0) = (starts, i) {
+            out.push(st[0].clone());
+            continue;
+        }
         let pose = kin.pose(elevation).unwrap();
         let loads = glenosim::muscle::arm_load::ArmLoads::weight_and_hand(&pose, kin.arm_mass_kg, kin.hand_load_n);
         let input = PoseInput {
