@@ -7,6 +7,7 @@
 //!   `EmgTimeSeries`, resampled linearly to the motion's frames.
 //! - [`gmsh`]: Gmsh MSH 4.1 (ASCII, binary) and 2.2 (ASCII) glenoid meshes → `mesh::GlenoidMesh`.
 //! - [`rhythm_csv`]: scapular rhythm tables (the user's and McClure 2001) → `geometry::ScapularRhythm`.
+//! - [`obj`]: Wavefront OBJ surfaces → [`triangle_surface::TriangleSurface`].
 //! - [`stl`]: STL surfaces (ASCII, binary) → [`triangle_surface::TriangleSurface`], and the checks of a
 //!   humeral head mesh (closed, in mm, outward, around its origin).
 //! - [`triangle_surface`]: the triangle-surface type shared by the geometry readers.
@@ -14,6 +15,7 @@
 pub mod emg_table;
 pub mod emg_time_table;
 pub mod gmsh;
+pub mod obj;
 pub mod rhythm_csv;
 pub mod stl;
 pub mod triangle_surface;

@@ -25,6 +25,8 @@ pub enum StlError {
     Empty { file: PathBuf },
     #[error("{file}: not a usable head mesh: {problem}")]
     Head { file: PathBuf, problem: HeadMeshProblem },
+    #[error("{0}")]
+    Obj(#[from] super::obj::ObjError),
 }
 
 /// Why a closed surface cannot be a humeral head.
@@ -55,9 +57,11 @@ pub fn read_stl(path: &Path) -> Result<TriangleSurface, StlError> {
     Ok(TriangleSurface { vertices_mm, triangles })
 }
 
-/// Reads an STL head mesh and checks it ([`TriangleSurface::head_problem`]).
+/// Reads a head mesh, STL or (by its `.obj` extension) OBJ, and checks it
+/// ([`TriangleSurface::head_problem`]).
 pub fn read_head_mesh(path: &Path) -> Result<TriangleSurface, StlError> {
-    let surface = read_stl(path)?;
+    let is_obj = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    let surface = if is_obj { super::obj::read_obj(path)? } else { read_stl(path)? };
     match surface.head_problem() {
         Some(problem) => Err(StlError::Head { file: path.into(), problem }),
         None => Ok(surface),

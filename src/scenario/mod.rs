@@ -80,7 +80,7 @@ pub struct Implant {
     /// frame's axes at the seated pose, rotating with the humerus (docs/MODEL.md §16), mm.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub head_semi_axes_mm: Option<[f64; 3]>,
-    /// A CAD head instead of the sphere: a closed STL surface (ASCII or binary) in mm, origin at
+    /// A CAD head instead of the sphere: a closed STL (ASCII or binary) or OBJ surface in mm, origin at
     /// the head centre, axes those of the glenoid frame at the seated pose. Relative to the
     /// scenario file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
