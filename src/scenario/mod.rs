@@ -908,6 +908,14 @@ impl LoadedScenario {
     /// `pressure_map_angles_deg` (its maps are chosen by time): not printed.
     pub fn resolved_toml(&self) -> String {
         let tree = toml::Table::try_from(&self.scenario).map(|mut t| {
+            // The head is one of three exclusive shapes: the sphere's default radius is not printed
+            // beside an ellipsoid or a mesh, so the printed scenario reads back.
+            let im = &self.scenario.implant;
+            if im.head_semi_axes_mm.is_some() || im.head_mesh.is_some() {
+                if let Some(toml::Value::Table(i)) = t.get_mut("implant") {
+                    i.remove("head_radius_mm");
+                }
+            }
             if self.scenario.motion.is_some() {
                 t.remove("kinematics");
                 // a motion's maps are chosen by time
@@ -928,6 +936,17 @@ mod tests {
 
     fn parse(text: &str) -> Result<LoadedScenario, ScenarioError> {
         LoadedScenario::from_str(text, Path::new("test.toml"))
+    }
+
+    /// An ellipsoidal head's resolved scenario names its semi-axes and not the sphere's default
+    /// radius, and reads back (the three head keys are exclusive).
+    #[test]
+    fn resolved_scenario_of_an_ellipsoidal_head_reads_back() {
+        let loaded = parse("[implant]\nhead_semi_axes_mm = [24.0, 26.0, 24.0]\n").unwrap();
+        let text = loaded.resolved_toml();
+        assert!(text.contains("head_semi_axes_mm") && !text.contains("head_radius_mm"), "{text}");
+        let again = parse(&text).unwrap();
+        assert_eq!(again.scenario.implant.head_semi_axes_mm, Some([24.0, 26.0, 24.0]));
     }
 
     #[test]
