@@ -39,6 +39,11 @@ enum Command {
         /// output directories with `glenosim merge`.
         #[arg(long, value_parser = parse_shard)]
         shard: Option<(usize, usize)>,
+        /// Keep the surface compliance built on each glenoid in OUT/compliance/<key>.bin and read it
+        /// back on a rerun into the same directory (results identical; about 300 MB for the default
+        /// study's glenoid).
+        #[arg(long)]
+        compliance_cache: bool,
     },
     /// Join the output directories of a study's shards into the outputs of the whole study.
     Merge {
@@ -63,9 +68,9 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let code = match cli.command {
-        Command::Run { scenario, out, quiet, jobs, shard } => {
+        Command::Run { scenario, out, quiet, jobs, shard, compliance_cache } => {
             let jobs = jobs.map(usize::from).unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-            run(&scenario, out, quiet, jobs, shard)
+            run(&scenario, out, quiet, jobs, shard, compliance_cache)
         }
         Command::Merge { dirs, out } => merge(&dirs, &out),
         Command::Check { scenario } => check(&scenario),
@@ -150,7 +155,7 @@ fn parse_shard(text: &str) -> Result<(usize, usize), String> {
     Ok((i, n))
 }
 
-fn run(path: &Path, out: Option<PathBuf>, quiet: bool, jobs: usize, shard: Option<(usize, usize)>) -> ExitStatus {
+fn run(path: &Path, out: Option<PathBuf>, quiet: bool, jobs: usize, shard: Option<(usize, usize)>, compliance_cache: bool) -> ExitStatus {
     let loaded = match load(path) {
         Ok(l) => l,
         Err(code) => return code,
@@ -160,14 +165,14 @@ fn run(path: &Path, out: Option<PathBuf>, quiet: bool, jobs: usize, shard: Optio
         PathBuf::from("out").join(stem)
     });
     if loaded.scenario.study.is_some() {
-        return progress::run_parametric(path, &loaded, &out_dir, quiet, jobs, shard);
+        return progress::run_parametric(path, &loaded, &out_dir, quiet, jobs, shard, compliance_cache);
     }
     if shard.is_some() {
         eprintln!("error: --shard slices the variants of a study; {} has no [study]", path.display());
         return ExitStatus::BadInput;
     }
     if loaded.scenario.load.is_none() {
-        return progress::with_pool(jobs, || run_abduction(path, &loaded, &out_dir, quiet));
+        return progress::with_pool(jobs, || run_abduction(path, &loaded, &out_dir, quiet, compliance_cache));
     }
     let result = match study::run_contact_study(&loaded) {
         Ok(r) => r,
@@ -216,12 +221,24 @@ fn run(path: &Path, out: Option<PathBuf>, quiet: bool, jobs: usize, shard: Optio
     }
 }
 
-fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bool) -> ExitStatus {
+fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bool, compliance_cache: bool) -> ExitStatus {
     let poses = study::abduction::setup(loaded).map(|s| s.poses.len() * loaded.scenario.sharing.methods.len()).unwrap_or(0);
     let bar = progress::bar(poses as u64, quiet);
     let on_pose = || bar.inc(1);
     let control = study::abduction::SweepControl { on_pose: Some(&on_pose), cancel: Some(progress::stop_flag()) };
-    let outcome = study::abduction::run_abduction_study(loaded, control);
+    let mut cache_read = None;
+    let outcome = study::abduction::setup(loaded).and_then(|checked| {
+        let prepared = study::prepare_implant(loaded)?;
+        if compliance_cache {
+            let read = glenosim::output::compliance_cache::read(out_dir, &prepared);
+            if !quiet {
+                if bar.is_hidden() { eprintln!("{}", read.describe()) } else { bar.println(read.describe()) }
+            }
+            cache_read = Some(read);
+        }
+        let result = study::abduction::run_abduction_on(loaded, &checked, &prepared, control)?;
+        Ok((result, prepared))
+    });
     bar.finish_and_clear();
     let (result, prepared) = match outcome {
         Ok(r) => r,
@@ -249,6 +266,14 @@ fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bo
             return ExitStatus::Internal;
         }
     };
+    if let Some(read) = &cache_read {
+        // A cache that cannot be written costs the next run time, not this run's results: a warning.
+        match glenosim::output::compliance_cache::write(out_dir, &prepared, read) {
+            Ok(Some((file, blocks))) if !quiet => println!("compliance: {blocks} blocks written to {}", file.display()),
+            Ok(_) => {}
+            Err(e) => eprintln!("warning: cannot write the compliance cache under {}: {e}", out_dir.display()),
+        }
+    }
     if !quiet {
         let (kind, label) = if result.motion.is_some() { ("motion", "frames") } else { ("abduction study", "poses") };
         println!("{}: {kind}, {} {label} × {} methods in {:.2} s", path.display(), result.poses.len() / result.methods.len().max(1), result.methods.len(), result.total_s);

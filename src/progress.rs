@@ -56,7 +56,15 @@ pub fn with_pool<T: Send>(jobs: usize, f: impl FnOnce() -> T + Send) -> T {
 /// `glenosim run` of a scenario with `[study]`: plans and checks every variant (exit 2 on
 /// bad input, nothing run), runs the selected ones, writes the study's files (a whole study)
 /// or its manifest (a shard, or a stopped study).
-pub fn run_parametric(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bool, jobs: usize, shard: Option<(usize, usize)>) -> ExitStatus {
+pub fn run_parametric(
+    path: &Path,
+    loaded: &LoadedScenario,
+    out_dir: &Path,
+    quiet: bool,
+    jobs: usize,
+    shard: Option<(usize, usize)>,
+    compliance_cache: bool,
+) -> ExitStatus {
     let plan = match StudyPlan::new(loaded) {
         Ok(p) => p,
         Err(e) => {
@@ -99,7 +107,7 @@ pub fn run_parametric(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quie
             out_dir.display()
         );
     }
-    let control = StudyControl { jobs, cancel: stop_flag(), on_pose: &on_pose, on_variant: &on_variant };
+    let control = StudyControl { jobs, cancel: stop_flag(), on_pose: &on_pose, on_variant: &on_variant, compliance_cache };
     let outcome = match run_study(&plan, &selected, out_dir, control) {
         Ok(o) => o,
         Err(e) => {

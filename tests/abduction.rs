@@ -14,7 +14,7 @@ use glenosim::contact::ContactSettings;
 use glenosim::sharing::QpAlgorithm;
 use glenosim::solve::pose::{evaluate_pose, solve_pose, PoseInput, PoseProfile, PoseSharing};
 use glenosim::solve::NewtonSettings;
-use glenosim::study::abduction::{run_abduction_study, setup, PoseStatus};
+use glenosim::study::abduction::{run_abduction_on, run_abduction_study, setup, PoseStatus};
 use glenosim::study::prepare_implant;
 use nalgebra::Vector3;
 
@@ -350,8 +350,10 @@ fn the_patch_aware_rim_limit_holds_a_2kg_frontal_lift_and_keeps_its_patch_inside
         assert_eq!(p.status, PoseStatus::Converged, "{}°: {:?}", p.elevation_deg, p.message);
         // the rim of the default implant is 30° in every direction (30 × 30 mm, R = 30 mm)
         let allowed = 30.0 - patch.half_angle_deg(p.joint_force_n);
-        // 0.02°: twice the fixed point's tolerance on θ_p (solve::pose, PATCH_TOLERANCE_DEG = 0.01°)
-        assert!((p.allowed_angle_deg - allowed).abs() < 0.02, "{}°: allowed {} vs 30° − θ_p = {allowed}", p.elevation_deg, p.allowed_angle_deg);
+        // 1e-4°: the fixed point's tolerance on θ_p (solve::pose, PATCH_TOLERANCE_DEG = 1e-6°) plus what the
+        // Newton tolerance leaves between the joint force and the contact force θ_p was taken from (about
+        // 1e-3 N here, times dθ_p/d|F| ≤ 0.01°/N at these forces: 1e-5°), with a factor of ten to spare
+        assert!((p.allowed_angle_deg - allowed).abs() < 1e-4, "{}°: allowed {} vs 30° − θ_p = {allowed}", p.elevation_deg, p.allowed_angle_deg);
         // the rows are inscribed in the limit (edges on it, facets inside), so the force is within it
         assert!(p.joint_force_angle_deg <= p.allowed_angle_deg + 1e-6, "{}°: {} beyond {}", p.elevation_deg, p.joint_force_angle_deg, p.allowed_angle_deg);
         println!("{}°: {:.0} N, {:.2}° (allowed {:.2}°), active {}", p.elevation_deg, p.joint_force_n, p.joint_force_angle_deg, p.allowed_angle_deg, p.stability_active);
@@ -513,4 +515,70 @@ fn the_default_scenario_s_sharing_is_what_an_empty_sharing_table_means() {
         };
         assert_eq!(without_times(p), without_times(q), "{} {}°", p.method, p.elevation_deg);
     }
+}
+
+/// Largest head-centre difference (mm) between two runs of the same sweep, after checking that every
+/// pose has the same status in both.
+fn largest_centre_difference_mm(a: &[glenosim::study::abduction::PoseResult], b: &[glenosim::study::abduction::PoseResult]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let mut worst: f64 = 0.0;
+    for (p, q) in a.iter().zip(b) {
+        assert_eq!((p.method, p.elevation_deg, p.status), (q.method, q.elevation_deg, q.status));
+        if p.status == PoseStatus::Converged {
+            for k in 0..3 {
+                worst = worst.max((p.head_centre_mm[k] - q.head_centre_mm[k]).abs());
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn how_a_sweep_is_sped_up_changes_no_converged_result_beyond_1e_6_mm() {
+    // Issue 12: the predictor, a compliance cache and the thread count decide how each pose is reached,
+    // not where it converges. The 2 kg frontal lift on the coarse mesh (both default methods, 0–120° in
+    // 30° steps), where the patch-aware rim limit holds the head from 60° on, so its fixed point on θ_p
+    // (docs/MODEL.md §8.3) is exercised.
+    let text = |solver: &str| {
+        format!("{COARSE}{solver}[kinematics]\nelevation_deg = {{ from = 0.0, to = 120.0, step = 30.0 }}\nplane_of_elevation_deg = 0.0\nhand_load_n = 19.6\n")
+    };
+    let loaded = scenario(&text(""));
+    let checked = setup(&loaded).unwrap();
+    let mut prepared = prepare_implant(&loaded).unwrap();
+    let pool = |threads| rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let reference = pool(1).install(|| run_abduction_on(&loaded, &checked, &prepared, Default::default()).unwrap());
+    assert!(reference.poses.iter().any(|p| p.stability_active), "the rim limit must hold some pose");
+    assert!(reference.poses.iter().all(|p| p.status == PoseStatus::Converged));
+
+    // Another start of every pose: no foundation pass (`auto`) and the previous pose's centre
+    // (`previous`). 1e-6 mm: issue 12's bound; what the fixed point leaves is about 1e-7 mm (§8.3).
+    for predictor in ["auto", "previous"] {
+        let other = scenario(&text(&format!("[solver]\npredictor = \"{predictor}\"\n")));
+        let other_checked = setup(&other).unwrap();
+        prepared.clear_compliance();
+        let run = pool(1).install(|| run_abduction_on(&other, &other_checked, &prepared, Default::default()).unwrap());
+        let worst = largest_centre_difference_mm(&reference.poses, &run.poses);
+        assert!(worst < 1e-6, "predictor {predictor}: head centres differ by {worst:e} mm");
+    }
+
+    // Two threads building the compliance, and a rerun on compliance read from a cache file: each
+    // column is the same batch solve whoever builds it (contact::compliance), so every result is the
+    // same to the last bit.
+    prepared.clear_compliance();
+    let two = pool(2).install(|| run_abduction_on(&loaded, &checked, &prepared, Default::default()).unwrap());
+    assert_eq!(largest_centre_difference_mm(&reference.poses, &two.poses), 0.0, "two threads");
+    let out = scratch("compliance_cache");
+    let first = glenosim::output::compliance_cache::read(&out, &prepared);
+    assert!(matches!(first, glenosim::output::compliance_cache::CacheRead::Missing { .. }), "{}", first.describe());
+    let (file, written) = glenosim::output::compliance_cache::write(&out, &prepared, &first).unwrap().expect("blocks were built");
+    assert!(file.starts_with(&out) && written == prepared.compliance.blocks_built());
+    prepared.clear_compliance();
+    let read = glenosim::output::compliance_cache::read(&out, &prepared);
+    assert_eq!(read.blocks(), written, "{}", read.describe());
+    let cached = pool(1).install(|| run_abduction_on(&loaded, &checked, &prepared, Default::default()).unwrap());
+    assert_eq!(cached.profile.prebuild_blocks + cached.profile.totals.compliance_blocks, 0, "a rerun on the cache builds nothing");
+    assert_eq!(largest_centre_difference_mm(&reference.poses, &cached.poses), 0.0, "cached compliance");
+    // Nothing new built: the file is not rewritten.
+    assert!(glenosim::output::compliance_cache::write(&out, &prepared, &read).unwrap().is_none());
+    let _ = std::fs::remove_dir_all(&out);
 }

@@ -22,7 +22,7 @@ pub fn run_study_from_scratch(b: &mut Bencher, plan: &StudyPlan, root: &Path, jo
             out
         },
         |out| {
-            let control = StudyControl { jobs, cancel: &cancel, on_pose: &on_pose, on_variant: &on_variant };
+            let control = StudyControl { jobs, cancel: &cancel, on_pose: &on_pose, on_variant: &on_variant, compliance_cache: false };
             let outcome = run_study(plan, &all, &out, control).unwrap();
             assert_eq!(outcome.records.len(), plan.variants.len());
             assert_eq!(outcome.reused, 0);

@@ -15,13 +15,22 @@
 //! or variant asked for it first, nor on the number of threads: results are reproducible
 //! bit for bit across orderings, `--jobs` and shards.
 //!
+//! # Cache across runs
+//! A store's built blocks can be written to a file and read back by a later run on the same
+//! glenoid ([`ComplianceStore::write_cache`], [`ComplianceStore::read_cache`]): blocks read are set
+//! as they were built, with no solve, so a rerun's results are those of the first run bit for bit. A
+//! file is used only when its key is this store's ([`ComplianceStore::cache_key`]: the factor's
+//! fingerprint, which covers mesh, material and ordering, the surface's nodes and blocks, the file
+//! layout and glenosim's version) and its closing hash matches every word before it; anything else
+//! (another glenoid, another build, a damaged or cut file) is refused whole and the blocks are built.
+//!
 //! # Threads
 //! [`ComplianceStore`] is `Sync`: each block sits in a `OnceLock`, built by the first thread
 //! that needs it while others needing the same block wait; different blocks are built in
 //! parallel. A block's build holds no other lock and starts no parallel work, so no thread can
 //! wait on itself.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::OnceLock;
 use std::time::Instant;
 
@@ -29,8 +38,27 @@ use faer::{Mat, Par};
 use nalgebra::Matrix3;
 use rayon::prelude::*;
 
+use std::io::{self, Read, Write};
+
 use super::ArticularSurface;
-use crate::fe::ElasticBody;
+use crate::fe::{hash_words, ElasticBody};
+
+/// The first eight bytes of a compliance cache file, and the version of its layout (in the key).
+const CACHE_MAGIC: &[u8; 8] = b"GLNSCMP\x01";
+const CACHE_FORMAT: u64 = 1;
+
+/// Why a cache file was not used.
+#[derive(Debug, thiserror::Error)]
+pub enum CacheError {
+    #[error("not a glenosim compliance cache")]
+    NotACache,
+    #[error("made for another glenoid, mesh, material or glenosim build (key {found:016x}, this run's {expected:016x})")]
+    OtherKey { found: u64, expected: u64 },
+    #[error("damaged or cut short: {0}")]
+    Damaged(String),
+    #[error(transparent)]
+    Io(#[from] io::Error),
+}
 
 /// Largest number of surface nodes in a block (3× as many right-hand sides per solve).
 pub const BLOCK_NODES: usize = 32;
@@ -46,6 +74,9 @@ pub struct ComplianceStore {
     columns: Vec<OnceLock<Box<[f64]>>>,
     /// Solves with the factor done for this store (3 per node of every block built).
     solves: AtomicUsize,
+    /// Per surface node: its column was read by a contact solve (what the formulation needed, against
+    /// what the blocks built: `nodes_read` and `nodes_built`).
+    read: Vec<AtomicBool>,
 }
 
 impl ComplianceStore {
@@ -62,7 +93,103 @@ impl ComplianceStore {
             }
         }
         let columns = (0..blocks.len()).map(|_| OnceLock::new()).collect();
-        Self { n_surface: n, blocks, slot_of_node, columns, solves: AtomicUsize::new(0) }
+        let read = (0..n).map(|_| AtomicBool::new(false)).collect();
+        Self { n_surface: n, blocks, slot_of_node, columns, solves: AtomicUsize::new(0), read }
+    }
+
+    /// Blocks built so far (or read from a cache file).
+    pub fn blocks_built(&self) -> usize {
+        self.columns.iter().filter(|c| c.get().is_some()).count()
+    }
+
+    /// The key of this store's columns on `body` in a cache file: a hash of the factor's fingerprint
+    /// ([`ElasticBody::fingerprint`]), the surface's mesh nodes, the blocks, the file layout and
+    /// glenosim's version.
+    pub fn cache_key(&self, body: &ElasticBody, surface: &ArticularSurface) -> u64 {
+        let version = env!("CARGO_PKG_VERSION").bytes().map(u64::from);
+        let blocks = self.blocks.iter().flat_map(|b| std::iter::once(u64::MAX - b.len() as u64).chain(b.iter().map(|&j| j as u64)));
+        let head = [body.fingerprint(), self.n_surface as u64, self.blocks.len() as u64, CACHE_FORMAT];
+        hash_words(head.into_iter().chain(version).chain(surface.mesh_nodes.iter().map(|&g| g as u64)).chain(blocks))
+    }
+
+    /// The words of a cache file after its magic: key, surface nodes, blocks, number of blocks
+    /// stored, then each built block's index and its columns (f64 bits).
+    fn cache_words(&self, key: u64) -> impl Iterator<Item = u64> + '_ {
+        let built: Vec<usize> = (0..self.blocks.len()).filter(|&b| self.columns[b].get().is_some()).collect();
+        let head = [key, self.n_surface as u64, self.blocks.len() as u64, built.len() as u64];
+        let body = built.into_iter().flat_map(move |b| {
+            let columns = self.columns[b].get().map(|c| &c[..]).unwrap_or(&[]);
+            std::iter::once(b as u64).chain(columns.iter().map(|v| v.to_bits()))
+        });
+        head.into_iter().chain(body)
+    }
+
+    /// Writes every built block to `out` (little-endian words after [`CACHE_MAGIC`], closed by
+    /// [`hash_words`] of them all); returns the blocks written.
+    pub fn write_cache(&self, key: u64, out: &mut impl Write) -> io::Result<usize> {
+        out.write_all(CACHE_MAGIC)?;
+        let mut buffer = Vec::with_capacity(1 << 16);
+        for w in self.cache_words(key) {
+            buffer.extend_from_slice(&w.to_le_bytes());
+            if buffer.len() >= 1 << 16 {
+                out.write_all(&buffer)?;
+                buffer.clear();
+            }
+        }
+        buffer.extend_from_slice(&hash_words(self.cache_words(key)).to_le_bytes());
+        out.write_all(&buffer)?;
+        Ok(self.blocks_built())
+    }
+
+    /// Reads a file written by [`Self::write_cache`] for the same `key`: every block in it that is
+    /// not built yet is set as read, with no solve. Nothing is set unless the whole file is sound
+    /// (magic, key, sizes, closing hash). Returns the blocks set.
+    pub fn read_cache(&self, key: u64, input: &mut impl Read) -> Result<usize, CacheError> {
+        let mut bytes = Vec::new();
+        input.read_to_end(&mut bytes)?;
+        if bytes.len() < 8 || &bytes[..8] != CACHE_MAGIC {
+            return Err(CacheError::NotACache);
+        }
+        if (bytes.len() - 8) % 8 != 0 || bytes.len() < 8 + 8 * 5 {
+            return Err(CacheError::Damaged(format!("{} bytes is not a whole number of words", bytes.len())));
+        }
+        let words: Vec<u64> = bytes[8..].chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes"))).collect();
+        drop(bytes);
+        if words[0] != key {
+            return Err(CacheError::OtherKey { found: words[0], expected: key });
+        }
+        let (data, closing) = words.split_at(words.len() - 1);
+        if hash_words(data.iter().copied()) != closing[0] {
+            return Err(CacheError::Damaged("its closing hash does not match its contents".into()));
+        }
+        if data[1] != self.n_surface as u64 || data[2] != self.blocks.len() as u64 {
+            return Err(CacheError::Damaged("its surface or blocks differ from this glenoid's".into()));
+        }
+        let len = 9 * self.n_surface;
+        let mut blocks = Vec::new();
+        let mut at = 4;
+        for _ in 0..data[3] {
+            let b = *data.get(at).ok_or_else(|| CacheError::Damaged("fewer blocks than it says".into()))? as usize;
+            let size = self.blocks.get(b).map(|nodes| nodes.len() * len).ok_or_else(|| CacheError::Damaged(format!("block {b} out of range")))?;
+            let columns = data.get(at + 1..at + 1 + size).ok_or_else(|| CacheError::Damaged(format!("block {b} cut short")))?;
+            blocks.push((b, columns.iter().map(|&w| f64::from_bits(w)).collect::<Box<[f64]>>()));
+            at += 1 + size;
+        }
+        if at != data.len() {
+            return Err(CacheError::Damaged("words left after its last block".into()));
+        }
+        Ok(blocks.into_iter().filter_map(|(b, columns)| self.columns[b].set(columns).ok()).count())
+    }
+
+    /// Surface nodes whose compliance columns are built (every node of every built block).
+    pub fn nodes_built(&self) -> usize {
+        self.columns.iter().zip(&self.blocks).filter(|(c, _)| c.get().is_some()).map(|(_, b)| b.len()).sum()
+    }
+
+    /// Surface nodes whose columns some contact solve has read: the part of `nodes_built` the
+    /// contact problems needed.
+    pub fn nodes_read(&self) -> usize {
+        self.read.iter().filter(|r| r.load(Ordering::Relaxed)).count()
     }
 
     /// Number of blocks the surface is split into.
@@ -195,6 +322,9 @@ impl<'a> SurfaceCompliance<'a> {
     /// The column block of surface node j (layout in the module doc). Panics if it was not
     /// ensured (an internal error).
     pub fn column(&self, j: usize) -> &'a [f64] {
+        if !self.store.read[j].load(Ordering::Relaxed) {
+            self.store.read[j].store(true, Ordering::Relaxed);
+        }
         self.store.column(j).expect("compliance column ensured before use")
     }
 
@@ -245,5 +375,54 @@ mod tests {
         let mut other = SurfaceCompliance::new(&body, &surface, &store);
         other.ensure(&[j]);
         assert_eq!(other.solves, 0);
+    }
+
+    #[test]
+    fn a_cache_file_gives_back_the_same_columns_and_is_refused_whole_for_another_glenoid_or_when_damaged() {
+        let material = Material { young_modulus_mpa: 500.0, poisson_ratio: 0.4 };
+        let mesh = box_mesh([12, 12, 4], [6.0, 6.0, 2.0]);
+        let body = ElasticBody::new(&mesh, &material).unwrap();
+        let surface = ArticularSurface::new(&mesh);
+        let store = ComplianceStore::new(&surface);
+        let nodes = [0, surface.len() / 2, surface.len() - 1];
+        SurfaceCompliance::new(&body, &surface, &store).ensure(&nodes);
+        let key = store.cache_key(&body, &surface);
+        let mut file = Vec::new();
+        assert_eq!(store.write_cache(key, &mut file).unwrap(), store.blocks_built());
+
+        // Read back into a fresh store: the same blocks, every column bit for bit, and no solve.
+        let fresh = ComplianceStore::new(&surface);
+        assert_eq!(fresh.read_cache(key, &mut &file[..]).unwrap(), store.blocks_built());
+        assert_eq!(fresh.solves(), 0);
+        for j in 0..surface.len() {
+            match (store.column(j), fresh.column(j)) {
+                (Some(a), Some(b)) => assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()), "node {j}"),
+                (None, None) => {}
+                _ => panic!("node {j}: built in one store only"),
+            }
+        }
+
+        // Another material: another factor, another key; the file is refused and nothing is set.
+        let softer = ElasticBody::new(&mesh, &Material { young_modulus_mpa: 400.0, ..material }).unwrap();
+        let other = ComplianceStore::new(&surface);
+        let other_key = other.cache_key(&softer, &surface);
+        assert_ne!(other_key, key);
+        assert!(matches!(other.read_cache(other_key, &mut &file[..]), Err(CacheError::OtherKey { .. })));
+        assert_eq!(other.blocks_built(), 0);
+
+        // One bit flipped in a column, or the file cut short: refused whole.
+        let mut damaged = file.clone();
+        let at = damaged.len() / 2;
+        damaged[at] ^= 1;
+        assert!(matches!(fresh_store(&surface).read_cache(key, &mut &damaged[..]), Err(CacheError::Damaged(_))));
+        let cut = &file[..file.len() - 16];
+        let store_cut = fresh_store(&surface);
+        assert!(matches!(store_cut.read_cache(key, &mut &cut[..]), Err(CacheError::Damaged(_))));
+        assert_eq!(store_cut.blocks_built(), 0);
+        assert!(matches!(fresh_store(&surface).read_cache(key, &mut &b"not a cache"[..]), Err(CacheError::NotACache)));
+    }
+
+    fn fresh_store(surface: &ArticularSurface) -> ComplianceStore {
+        ComplianceStore::new(surface)
     }
 }

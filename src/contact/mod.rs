@@ -31,7 +31,7 @@ use std::collections::HashMap;
 
 mod compliance;
 mod foundation;
-pub use compliance::{ComplianceStore, SurfaceCompliance, BLOCK_NODES};
+pub use compliance::{CacheError, ComplianceStore, SurfaceCompliance, BLOCK_NODES};
 pub use foundation::{foundation_modulus_n_per_mm3, solve_foundation_contact};
 
 use faer::Mat;

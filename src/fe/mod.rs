@@ -70,6 +70,22 @@ pub struct ElasticBody {
     pub stats: FeStats,
 }
 
+/// A 64-bit hash of a sequence of words: FNV-1a (offset basis 0xcbf29ce484222325, prime
+/// 0x100000001b3) applied to each 8-byte word whole, then one final avalanche (SplitMix64's). Stable
+/// across platforms and Rust versions (unlike `std`'s `DefaultHasher`), fast on large arrays, not
+/// cryptographic: it detects changed inputs and damaged files, not forgeries.
+pub fn hash_words(words: impl IntoIterator<Item = u64>) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for w in words {
+        h = (h ^ w).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h ^= h >> 30;
+    h = h.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    h ^= h >> 27;
+    h = h.wrapping_mul(0x94d0_49bb_1331_11eb);
+    h ^ (h >> 31)
+}
+
 /// Shape-function gradients (mm⁻¹) and volume (mm³) of a linear tetrahedron.
 /// With J = [x1−x0, x2−x0, x3−x0], the gradients of N1..N3 are the rows of J⁻¹ and
 /// ∇N0 = −(∇N1 + ∇N2 + ∇N3); V = det J / 6.
@@ -191,6 +207,16 @@ impl ElasticBody {
             factorisation_s: t1.elapsed().as_secs_f64(),
         };
         Ok(Self { free_dof_of_node, n_free, symbolic, l_values, stats })
+    }
+
+    /// A 64-bit fingerprint of the factor: its size, which DOF each node has, the factor's length and
+    /// every value of L ([`hash_words`]). Everything a solve with this body returns is decided by these
+    /// (with the code that solves), so two bodies with one fingerprint give the same solutions: the key
+    /// of cached compliance (`contact::ComplianceStore::write_cache`).
+    pub fn fingerprint(&self) -> u64 {
+        let dofs = self.free_dof_of_node.iter().map(|d| d.map_or(u64::MAX, |d| d as u64));
+        let sizes = [self.n_free as u64, self.free_dof_of_node.len() as u64, self.l_values.len() as u64];
+        hash_words(sizes.into_iter().chain(dofs).chain(self.l_values.iter().map(|v| v.to_bits())))
     }
 
     pub fn n_nodes(&self) -> usize {

@@ -11,6 +11,7 @@ use crate::study::abduction::{AbductionResult, PoseResult};
 use crate::study::records::method_summaries;
 use crate::study::{ContactStudyResult, PreparedImplant};
 
+pub mod compliance_cache;
 pub mod escape;
 pub mod figures;
 pub mod motion;

@@ -115,6 +115,9 @@ pub struct StudyControl<'a> {
     pub on_pose: &'a (dyn Fn() + Sync),
     /// Called when a variant is finished (or found finished: `reused`), from any thread.
     pub on_variant: &'a (dyn Fn(&VariantRecord, bool) + Sync),
+    /// Read each glenoid's compliance from `out_dir/compliance/` and write it back after its variants
+    /// (`output::compliance_cache`; results identical either way).
+    pub compliance_cache: bool,
 }
 
 /// What a study run did.
@@ -210,7 +213,8 @@ fn run_group(plan: &StudyPlan, members: &[usize], out_dir: &Path, control: Study
             return members.iter().map(|&i| Some(write_failed(plan, i, out_dir, message.clone(), 0.0, control))).collect();
         }
     };
-    members
+    let cache_read = control.compliance_cache.then(|| crate::output::compliance_cache::read(out_dir, &prepared));
+    let records: Vec<Option<VariantRecord>> = members
         .par_iter()
         .with_max_len(1)
         .map(|&i| {
@@ -258,7 +262,14 @@ fn run_group(plan: &StudyPlan, members: &[usize], out_dir: &Path, control: Study
                 Err(_) => Some(write_failed(plan, i, out_dir, "internal error in the solver (a panic); please report it".into(), wall_s, control)),
             }
         })
-        .collect()
+        .collect();
+    if let Some(read) = &cache_read {
+        // A cache that cannot be written costs the next run time, not this run's results.
+        if let Err(e) = crate::output::compliance_cache::write(out_dir, &prepared, read) {
+            eprintln!("warning: cannot write the compliance cache under {}: {e}", out_dir.display());
+        }
+    }
+    records
 }
 
 /// Records a failed variant: `variants/<id>/` with `variant.json` and `scenario.toml` only.

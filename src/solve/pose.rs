@@ -528,16 +528,41 @@ fn solve_under_stability(
 /// Outer iterations of the patch margin's fixed point θ_p = θ_p(|F|) (at most), and the change of θ_p
 /// below which it has settled, degrees. The map contracts: a larger margin asks more of the cuff and a
 /// larger |F|, but θ_p grows only as |F|^(1/3) (measured on the 2 kg frontal lift: dθ_p/d|F| ≈ 0.0034 °/N
-/// at 1000 N, d|F|/dδ ≈ 80 N/°, a factor 0.27 per step), so 0.01° is reached in a few steps.
-const PATCH_ITERATIONS: usize = 8;
-const PATCH_TOLERANCE_DEG: f64 = 0.01;
+/// at 1000 N, d|F|/dδ ≈ 80 N/°, a factor 0.27 per step). The tolerance bounds what the fixed point leaves
+/// in the head centre: a head centre moves by at most about 0.1 mm per degree of margin (a tolerance of
+/// 0.01° left differences of up to 8e-4 mm between two starts of the default study), so 1e-6° leaves
+/// about 1e-7 mm, below the 1e-6 mm by which a change of start or of the order of work may move a
+/// converged result (issue 12). The rounds after the first two are secant steps on θ − θ_p(|F(θ)|),
+/// which reach it in one or two rounds more than the plain iteration needs for 0.01°.
+const PATCH_ITERATIONS: usize = 12;
+const PATCH_TOLERANCE_DEG: f64 = 1e-6;
+/// The sharing-only estimate of θ_p at the start centre only starts the rounds: 0.01° is enough.
+const PATCH_START_TOLERANCE_DEG: f64 = 0.01;
+
+/// The next margin of the fixed point θ = T(θ), T(θ) = θ_p(|F(θ)|): the plain step T(θₖ) from the first
+/// round, then the secant step on f(θ) = T(θ) − θ through the last two rounds, θₖ + f(θₖ)/(1 − s) with
+/// s = (T(θₖ) − T(θₖ₋₁))/(θₖ − θₖ₋₁) the map's measured slope, used only while it says the map contracts
+/// (|s| < 0.9; otherwise the plain step, which converges wherever the map contracts).
+fn next_patch_margin(theta: f64, mapped: f64, previous: Option<(f64, f64)>) -> f64 {
+    if let Some((theta_prev, mapped_prev)) = previous {
+        let d_theta = theta - theta_prev;
+        if d_theta.abs() > 0.0 {
+            let slope = (mapped - mapped_prev) / d_theta;
+            if slope.is_finite() && slope.abs() < 0.9 {
+                return theta + (mapped - theta) / (1.0 - slope);
+            }
+        }
+    }
+    mapped
+}
 
 /// The pose solved under the patch-aware rim limit (docs/MODEL.md §8.3): the rim's rows are those of the
 /// margin δ = margin + θ_p, θ_p the Hertz patch half-angle at the joint force |F|. θ_p depends on the
 /// forces the limit itself shapes, so it is found by a fixed point around Newton: θ_p from the sharing
 /// alone at the start centre (from `patch_deg`, or from 0 if that margin admits no forces), a Newton solve
 /// with θ_p held (so its tangent is exact), θ_p recomputed from the converged contact force, again from the
-/// converged state until θ_p changes by less than [`PATCH_TOLERANCE_DEG`]. The record sums every run's
+/// converged state (secant steps from the third round, [`next_patch_margin`]) until θ_p changes by less than
+/// [`PATCH_TOLERANCE_DEG`]. The record sums every run's
 /// iterations; it is converged only if the last run converged and θ_p settled.
 /// `newton_run` is one Newton solve of a pose input from a start centre and contact set.
 fn solve_with_patch_margin(
@@ -560,7 +585,7 @@ fn solve_with_patch_margin(
         profile.sharing_qps += 1;
         profile.sharing_s += side.sharing_s;
         let next = patch.half_angle_deg(side.resultant_n().norm());
-        let settled = (next - theta).abs() < PATCH_TOLERANCE_DEG;
+        let settled = (next - theta).abs() < PATCH_START_TOLERANCE_DEG;
         theta = next;
         if settled {
             break;
@@ -568,6 +593,7 @@ fn solve_with_patch_margin(
     }
     let (mut start, mut warm) = (start_mm, warm_active.to_vec());
     let mut total = NewtonRecord::with_active_sets(POSE_ACTIVE_SETS);
+    let mut previous_round: Option<(f64, f64)> = None;
     for round in 0..PATCH_ITERATIONS {
         let mut solution = newton_run(&with(theta), start, &warm, profile)?;
         let r = &solution.record;
@@ -590,14 +616,32 @@ fn solve_with_patch_margin(
             solution.record = total;
             return Ok(solution);
         }
+        // No row on its limit at θ, and none at θ_p(|F|) either (one sharing QP at the converged centre):
+        // the forces, hence |F|, are those of no limit at both margins, so this state is also the solution
+        // at margin θ_p(|F|), which is then the fixed point itself. No further Newton round is needed.
+        if !solution.evaluation.data.stability_active {
+            let c = solution.evaluation.data.head_centre_mm;
+            if let Ok(side) = muscle_side(&with(next), c) {
+                profile.sharing_qps += 1;
+                profile.sharing_s += side.sharing_s;
+                if !side.stability_active {
+                    solution.evaluation.data.rim_margin_deg = with(next).stability.rim_margin_deg();
+                    total.converged = true;
+                    solution.record = total;
+                    return Ok(solution);
+                }
+            }
+        }
         if round + 1 == PATCH_ITERATIONS {
             total.stop_reason = Some(format!(
-                "the rim limit's patch margin did not settle in {PATCH_ITERATIONS} rounds (θ_p {theta:.3}° → {next:.3}°)"
+                "the rim limit's patch margin did not settle in {PATCH_ITERATIONS} rounds (θ_p {theta:.7}° → {next:.7}°)"
             ));
             solution.record = total;
             return Ok(solution);
         }
-        theta = next;
+        let stepped = next_patch_margin(theta, next, previous_round);
+        previous_round = Some((theta, next));
+        theta = stepped;
         start = solution.evaluation.data.head_centre_mm;
         warm = solution.evaluation.data.contact.active.clone();
     }
