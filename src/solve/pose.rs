@@ -749,3 +749,24 @@ pub fn rim_check(input: &PoseInput, seat: &RigidSeat, rim: &ImplantRim, margin_d
         margin_deg,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::next_patch_margin;
+
+    #[test]
+    fn the_secant_step_lands_on_the_fixed_point_of_a_linear_contraction() {
+        // T(θ) = 2 + 0.27 θ (the contraction measured on the 2 kg lift): fixed point θ* = 2 / 0.73.
+        let map = |theta: f64| 2.0 + 0.27 * theta;
+        let exact = 2.0 / 0.73;
+        // First round: no slope yet, the plain step.
+        assert_eq!(next_patch_margin(0.0, map(0.0), None), map(0.0));
+        // From two rounds the secant is exact for a linear map (to round-off, 1e-15 relative).
+        let (t0, t1) = (0.0, map(0.0));
+        let t2 = next_patch_margin(t1, map(t1), Some((t0, map(t0))));
+        assert!((t2 - exact).abs() < 1e-14 * exact, "{t2} vs {exact}");
+        // A measured slope that says the map does not contract falls back to the plain step.
+        let steep = |theta: f64| 1.0 + 1.5 * theta;
+        assert_eq!(next_patch_margin(1.0, steep(1.0), Some((0.0, steep(0.0)))), steep(1.0));
+    }
+}
