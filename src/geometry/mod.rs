@@ -5,6 +5,7 @@
 //! - [`rotation`]: elementary rotations and the ISB Euler sequences (scapula Y-X'-Z'',
 //!   humerus Y-X'-Y'').
 //! - [`frames`]: MoBL-ARMS ↔ glenosim frames (R_rest), the seated head centre, [`GlenoidFrame`].
+//! - [`humeral_cut`]: the humeral cut's axes and the head's placement on it ([`HeadPlacement`]).
 //! - [`rhythm`]: [`ScapularRhythm`] (McClure 2001 table, constant ratio, user CSV).
 //! - [`kinematics`]: [`ArmPose`] and [`arm_pose`]: R_GH = R_STᵀ · R_HT, g_scapula = R_STᵀ·(0,−1,0).
 //!
@@ -16,11 +17,13 @@
 use thiserror::Error;
 
 pub mod frames;
+pub mod humeral_cut;
 pub mod kinematics;
 pub mod rhythm;
 pub mod rotation;
 
 pub use frames::{reference_head_centre_mm, GlenoidFrame};
+pub use humeral_cut::{HeadPlacement, HumeralCut};
 pub use kinematics::{arm_pose, sweep_angles_deg, ArmPose, Kinematics, GRAVITY_M_PER_S2};
 pub use rhythm::{OutsideRange, ScapulaAngles, ScapularRhythm};
 

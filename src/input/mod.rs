@@ -6,9 +6,11 @@
 //! - [`emg_time_table`]: time-indexed EMG of a measured motion (CSV, for validation) →
 //!   `EmgTimeSeries`, resampled linearly to the motion's frames.
 //! - [`gmsh`]: Gmsh MSH 4.1 (ASCII, binary) and 2.2 (ASCII) glenoid meshes → `mesh::GlenoidMesh`.
+//! - [`triangle_surface`]: a triangle surface in mm (`TriangleSurface`), what surface files become.
 //! - [`rhythm_csv`]: scapular rhythm tables (the user's and McClure 2001) → `geometry::ScapularRhythm`.
 
 pub mod emg_table;
 pub mod emg_time_table;
 pub mod gmsh;
 pub mod rhythm_csv;
+pub mod triangle_surface;

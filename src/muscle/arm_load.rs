@@ -52,6 +52,17 @@ impl ArmLoads {
         Self { forces, couple_nmm: Vector3::zeros() }
     }
 
+    /// The loads on a head whose centre sits at `offset_humerus_mm` from the anatomical centre
+    /// (humerus frame; `geometry::HeadPlacement`): every point of the arm, held relative to the
+    /// head centre, moves by −R_GH·o; the forces and the couple are unchanged.
+    pub fn with_head_offset(mut self, pose: &ArmPose, offset_humerus_mm: Vector3<f64>) -> Self {
+        let shift = pose.humerus_to_scapula * offset_humerus_mm;
+        for (_, r) in &mut self.forces {
+            *r -= shift;
+        }
+        self
+    }
+
     /// The loads with the head centre at `head_centre_mm`: each force at c + offset.
     pub fn at(&self, head_centre_mm: Vector3<f64>) -> ExternalLoads {
         ExternalLoads {

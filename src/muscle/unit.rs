@@ -81,6 +81,21 @@ impl MuscleUnit {
         self.humerus_points_mm.first().copied().unwrap_or_else(Vector3::zeros)
     }
 
+    /// The unit on a head whose centre sits at `offset_humerus_mm` from the anatomical centre
+    /// (humerus frame; `geometry::HeadPlacement`): the bone stays where it is, so every
+    /// humerus-side point and humerus-fixed cylinder, held relative to the head centre, moves
+    /// by −offset (h′ = h − o). Scapula points and a head wrap (centred on the head) are unchanged.
+    pub fn with_head_offset(&self, offset_humerus_mm: Vector3<f64>) -> MuscleUnit {
+        let mut unit = self.clone();
+        for h in &mut unit.humerus_points_mm {
+            *h -= offset_humerus_mm;
+        }
+        if let Some(WrapSurface::Cylinder { bone: Bone::Humerus, centre_mm, .. }) = &mut unit.wrap {
+            *centre_mm -= offset_humerus_mm;
+        }
+        unit
+    }
+
     /// Maximal isometric force at optimal length, k · PCSA, N.
     pub fn peak_force_n(&self) -> f64 {
         self.specific_tension_n_per_cm2 * self.pcsa_cm2

@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 
 pub use crate::sharing::settings::{EmgOutsideRange, SharingMethod};
 use crate::contact::ContactSettings;
+use crate::geometry::{GeometryError, HeadPlacement};
 use crate::mesh::generator::{CapGeometry, MeshControls};
 use crate::sharing::settings::{EmgSettings, SharingSettings};
 use crate::scenario::muscles::resolve_muscle_units;
@@ -91,10 +92,27 @@ pub struct Implant {
     /// Glenoid inclination (degrees, + superior tilt): rotation about its anterior axis, an
     /// offset from the anatomical orientation. Default 0.
     pub inclination_deg: f64,
+    /// Head centre offset on the humeral cut along its lateral axis (mm, + superolateral,
+    /// towards the greater tuberosity), from the anatomical glenohumeral centre. The cut's
+    /// axes: `geometry::humeral_cut` (inclination 135°, retroversion 21.4°). The muscle
+    /// insertions stay on the humerus, so they move by the opposite against the head. Default 0.
+    pub head_offset_ml_mm: f64,
+    /// Head centre offset along the cut's anterior axis (mm, + anterior). Default 0.
+    pub head_offset_ap_mm: f64,
+    /// Head centre offset along the head's axis, normal to the cut (mm, + away from the cut: a
+    /// taller head). Default 0.
+    pub head_offset_height_mm: f64,
     /// Optional user mesh (Gmsh MSH 4.1, mm, glenoid frame, physical surfaces `articular`
     /// and `back`) used instead of the generated one. Relative to the scenario file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mesh: Option<PathBuf>,
+}
+
+impl Implant {
+    /// Where the head sits on the humeral cut (`[implant] head_offset_*_mm`), checked.
+    pub fn head_placement(&self) -> Result<HeadPlacement, GeometryError> {
+        HeadPlacement::new(self.head_offset_ml_mm, self.head_offset_ap_mm, self.head_offset_height_mm)
+    }
 }
 
 /// The glenoid's defaults are those of the generic implant, `mesh::generator::CapGeometry::default()`.
@@ -109,6 +127,9 @@ impl Default for Implant {
             rim_ap_mm: cap.rim_ap_mm,
             version_deg: 0.0,
             inclination_deg: 0.0,
+            head_offset_ml_mm: 0.0,
+            head_offset_ap_mm: 0.0,
+            head_offset_height_mm: 0.0,
             mesh: None,
         }
     }
@@ -609,6 +630,10 @@ impl LoadedScenario {
                 ),
             ));
         }
+        im.head_placement().map_err(|e| match e {
+            GeometryError::InvalidValue { key, message } => self.invalid(&key, message),
+            other => self.invalid("implant", other.to_string()),
+        })?;
         if let Some(mesh) = self.mesh_path() {
             if !mesh.is_file() {
                 return Err(self.invalid("implant.mesh", format!("mesh file {} does not exist", mesh.display())));

@@ -20,7 +20,7 @@ use serde::Serialize;
 
 use crate::contact::{foundation_modulus_n_per_mm3, ArticularSurface, ContactSettings, SurfaceCompliance};
 use crate::fe::Material;
-use crate::geometry::{ArmPose, GlenoidFrame, Kinematics, GRAVITY_M_PER_S2};
+use crate::geometry::{ArmPose, GlenoidFrame, HumeralCut, Kinematics, GRAVITY_M_PER_S2};
 use crate::input::emg_table::EmgTable;
 use crate::muscle::arm_load::ArmLoads;
 use crate::muscle::MuscleUnit;
@@ -246,6 +246,7 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
             (None, Some(motion), poses, mass)
         }
     };
+    let (units, poses) = place_head(s, units, poses).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
     let body_weight_n = arm_mass_kg / ARM_MASS_FRACTION * GRAVITY_M_PER_S2;
     let frame = GlenoidFrame::new(s.implant.version_deg, s.implant.inclination_deg)
         .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
@@ -308,6 +309,28 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
     };
     let stability = sharing.stability;
     Ok(AbductionSetup { units, sharing, poses, frame, kinematics, motion, body_weight_n, emg, co_contraction, co_contraction_emg, stability, rim })
+}
+
+/// The one place the head's placement on the humeral cut (`[implant] head_offset_*_mm`) enters:
+/// the head centre sits at o from the anatomical centre (humerus frame), the bone stays, so every
+/// muscle's humerus-side points and every load point on the arm move by −o against the head
+/// centre (and the glenohumeral rotation centre, which is the head centre). Zero offset leaves
+/// every unit and load as it was, bit for bit.
+fn place_head(
+    s: &crate::scenario::Scenario,
+    units: Vec<MuscleUnit>,
+    poses: Vec<StudyPose>,
+) -> Result<(Vec<MuscleUnit>, Vec<StudyPose>), crate::geometry::GeometryError> {
+    let offset = s.implant.head_placement()?.offset_humerus_mm(&HumeralCut::standard());
+    if offset == Vector3::zeros() {
+        return Ok((units, poses));
+    }
+    let units = units.iter().map(|u| u.with_head_offset(offset)).collect();
+    let poses = poses
+        .into_iter()
+        .map(|p| StudyPose { loads: p.loads.with_head_offset(&p.pose, offset), ..p })
+        .collect();
+    Ok((units, poses))
 }
 
 /// The joint force's angle from the inward normal and the angle the glenoid allows in its direction
