@@ -4,7 +4,7 @@
 //! implant by the muscles and external loads. The modules are layered, each importing only
 //! from those after it in this line (ARCHITECTURE.md draws the rows):
 //!
-//! `parametric → output → study → scenario → input, motion → solve → contact, sharing → fe, muscle → mesh, geometry, signal`
+//! `parametric → output → study → scenario → impingement → input, motion → solve → contact, sharing → fe, muscle → mesh, geometry, signal`
 //!
 //! See ARCHITECTURE.md for the codemap and the path one pose takes through the code.
 
@@ -13,6 +13,7 @@ pub mod exit_status;
 pub mod fe;
 pub mod file_write;
 pub mod geometry;
+pub mod impingement;
 pub mod input;
 pub mod mesh;
 pub mod motion;

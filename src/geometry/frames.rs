@@ -104,6 +104,10 @@ pub const TSM_TS_MM: [f64; 3] = [-72.045817542735952, -2.027704925172178, -85.86
 pub const TSM_AI_MM: [f64; 3] = [-100.58599675087102, -112.2220202533777, -86.944092274147275];
 /// TSM GH centre in its scapula frame, mm (joint `GlenoHumeral`, frame `scapula_offset`).
 pub const TSM_GH_CENTRE_IN_TSM_SCAPULA_MM: [f64; 3] = [-8.3245245186914282, -32.770446729409215, 8.5935842954960595];
+/// Scale factors with which the TSM draws its `scapula.vtp` in the scapula body frame (x, y, z;
+/// `TSM_subject_noWeight.osim`, body `scapula`, `Mesh scapula_geom_1`): the model is scaled to its
+/// subject, the generic bone file is not.
+pub const TSM_SCAPULA_MESH_SCALE: [f64; 3] = [0.87168297184289567, 0.96379817394240808, 0.95517991512270528];
 /// Head radius with which the glenoid's position on the bone is defined, mm (default head).
 pub const GLENOID_REFERENCE_HEAD_RADIUS_MM: f64 = 24.0;
 /// Anatomical glenoid version in the ISB scapula frame, degrees, + anterior of TS → AA
@@ -161,6 +165,12 @@ pub fn isb_scapula_axes(aa: Vector3<f64>, ts: Vector3<f64>, ai: Vector3<f64>) ->
 /// A TSM scapula-frame point (mm) in the glenosim scapula frame: R_tsmᵀ (p − g_tsm) + c₀.
 pub fn scapula_point_from_tsm(p_tsm_mm: Vector3<f64>) -> Vector3<f64> {
     scapula_vector_from_tsm(p_tsm_mm - Vector3::from(TSM_GH_CENTRE_IN_TSM_SCAPULA_MM)) + reference_head_centre_mm()
+}
+
+/// A vertex of the TSM's `scapula.vtp` (metres, the file's coordinates) in the glenosim scapula
+/// frame, mm: scaled by [`TSM_SCAPULA_MESH_SCALE`] as the model draws it, then [`scapula_point_from_tsm`].
+pub fn scapula_mesh_vertex_from_tsm(v_file_m: Vector3<f64>) -> Vector3<f64> {
+    scapula_point_from_tsm(1000.0 * v_file_m.component_mul(&Vector3::from(TSM_SCAPULA_MESH_SCALE)))
 }
 
 /// A TSM scapula-frame direction in the glenosim scapula frame.

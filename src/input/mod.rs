@@ -6,6 +6,7 @@
 //! - [`emg_time_table`]: time-indexed EMG of a measured motion (CSV, for validation) →
 //!   `EmgTimeSeries`, resampled linearly to the motion's frames.
 //! - [`gmsh`]: Gmsh MSH 4.1 (ASCII, binary) and 2.2 (ASCII) glenoid meshes → `mesh::GlenoidMesh`.
+//! - [`vtp`]: VTK PolyData XML surfaces (the bones) → `TriangleSurface`.
 //! - [`triangle_surface`]: a triangle surface in mm (`TriangleSurface`), what surface files become.
 //! - [`rhythm_csv`]: scapular rhythm tables (the user's and McClure 2001) → `geometry::ScapularRhythm`.
 
@@ -14,3 +15,4 @@ pub mod emg_time_table;
 pub mod gmsh;
 pub mod rhythm_csv;
 pub mod triangle_surface;
+pub mod vtp;

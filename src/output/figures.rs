@@ -1204,6 +1204,7 @@ pub(crate) mod test_data {
             stability_active: method == "stress" && e < 60.0 && !failed,
             joint_force_angle_deg: if failed { f64::NAN } else { 20.0 },
             allowed_angle_deg: if failed { f64::NAN } else { 30.0 },
+            impingement: None,
             muscles,
             external_loads: Vec::new(),
             external_couple_nmm: [0.0; 3],

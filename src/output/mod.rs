@@ -7,7 +7,8 @@ use std::path::Path;
 
 pub use crate::file_write::write_atomic;
 use crate::scenario::OutputSpec;
-use crate::study::abduction::{AbductionResult, PoseResult};
+use crate::impingement::{first_contact, SurfaceClearance};
+use crate::study::abduction::{AbductionResult, PoseImpingement, PoseResult};
 use crate::study::records::method_summaries;
 use crate::study::{ContactStudyResult, PreparedImplant};
 
@@ -60,6 +61,10 @@ pub fn results_csv(result: &AbductionResult) -> Result<Vec<u8>, csv::Error> {
         header.insert(1, "time_s".into());
     }
     header.extend(result.unit_names.iter().map(|n| format!("force_{n}_n")));
+    let impingement = result.poses.iter().any(|p| p.impingement.is_some());
+    if impingement {
+        header.extend(IMPINGEMENT_COLUMNS.iter().map(|s| s.to_string()));
+    }
     w.write_record(&header)?;
     for p in &result.poses {
         let mut row = vec![
@@ -85,9 +90,94 @@ pub fn results_csv(result: &AbductionResult) -> Result<Vec<u8>, csv::Error> {
             let f = p.muscles.iter().find(|m| &m.name == name).map(|m| m.force_n).unwrap_or(f64::NAN);
             row.push(format!("{f:.6}"));
         }
+        if impingement {
+            row.extend(impingement_cells(p.impingement.as_ref()));
+        }
         w.write_record(&row)?;
     }
     w.into_inner().map_err(|e| csv::Error::from(std::io::Error::other(e.to_string())))
+}
+
+/// The columns `results.csv` gains with `[impingement]` (README, "Impingement and clearance").
+pub const IMPINGEMENT_COLUMNS: [&str; 9] = [
+    "clearance_mm",
+    "clearance_surface",
+    "clearance_part",
+    "clearance_point_x_mm",
+    "clearance_point_y_mm",
+    "clearance_point_z_mm",
+    "clearance_rim_mm",
+    "clearance_scapula_mm",
+    "units_through_scapula",
+];
+
+/// The cells of [`IMPINGEMENT_COLUMNS`] at a pose; empty where the pose has no checks (not converged).
+fn impingement_cells(imp: Option<&PoseImpingement>) -> Vec<String> {
+    let Some(imp) = imp else { return vec![String::new(); IMPINGEMENT_COLUMNS.len()] };
+    let (surface, nearest) = imp.nearest();
+    let [x, y, z] = nearest.point_glenoid_mm;
+    vec![
+        format!("{:.6}", nearest.clearance_mm),
+        surface.to_string(),
+        nearest.part.name().to_string(),
+        format!("{x:.6}"),
+        format!("{y:.6}"),
+        format!("{z:.6}"),
+        format!("{:.6}", imp.rim.clearance_mm),
+        imp.scapula.map_or_else(String::new, |s| format!("{:.6}", s.clearance_mm)),
+        imp.units_through_scapula.join(";"),
+    ]
+}
+
+/// Per method, what `[impingement]` found over the poses (`summary.json` → `impingement`): the
+/// smallest clearance to each surface and where, the first elevation of contact (clearance reaching 0,
+/// interpolated between poses), and how many poses each unit's path crosses the scapula.
+pub fn impingement_summary(result: &AbductionResult) -> Option<serde_json::Value> {
+    if !result.poses.iter().any(|p| p.impingement.is_some()) {
+        return None;
+    }
+    let mut methods = serde_json::Map::new();
+    for &method in &result.methods {
+        let poses: Vec<&PoseResult> = result.poses.iter().filter(|p| p.method == method && p.impingement.is_some()).collect();
+        let x: Vec<f64> = poses.iter().map(|p| p.time_s.unwrap_or(p.elevation_deg)).collect();
+        let surface = |pick: &dyn Fn(&PoseImpingement) -> Option<SurfaceClearance>| {
+            let values: Vec<f64> = poses.iter().map(|p| p.impingement.as_ref().and_then(pick).map_or(f64::NAN, |s| s.clearance_mm)).collect();
+            let smallest = poses
+                .iter()
+                .zip(&x)
+                .filter_map(|(p, &x)| p.impingement.as_ref().and_then(pick).map(|s| (x, s)))
+                .min_by(|a, b| a.1.clearance_mm.total_cmp(&b.1.clearance_mm));
+            (!values.iter().all(|v| v.is_nan())).then(|| {
+                serde_json::json!({
+                    "first_contact": first_contact(&x, &values),
+                    "smallest_clearance_mm": smallest.map(|s| s.1.clearance_mm),
+                    "smallest_at": smallest.map(|s| s.0),
+                    "smallest_part": smallest.map(|s| s.1.part.name()),
+                    "smallest_point_glenoid_mm": smallest.map(|s| s.1.point_glenoid_mm),
+                })
+            })
+        };
+        let mut through = serde_json::Map::new();
+        for name in &result.unit_names {
+            let n = poses.iter().filter(|p| p.impingement.as_ref().is_some_and(|i| i.units_through_scapula.contains(name))).count();
+            if n > 0 {
+                through.insert(name.clone(), n.into());
+            }
+        }
+        methods.insert(
+            method.to_string(),
+            serde_json::json!({
+                "poses_checked": poses.len(),
+                "glenoid_rim": surface(&|i| Some(i.rim)),
+                "scapula": surface(&|i| i.scapula),
+                "units_through_scapula_poses": through,
+            }),
+        );
+    }
+    Some(serde_json::json!({
+        "about": "clearance (mm) of the humeral component (base disc, neck) to each surface: distance apart, minus the penetration depth when overlapping; first_contact: the first elevation (or time) at which it reaches 0, interpolated between poses (null: never); points in the glenoid frame",
+        "methods": methods,
+    }))
 }
 
 /// Writes `results.csv`, `poses.json` and `summary.json` of an abduction study into `dir`.
@@ -100,7 +190,7 @@ pub fn write_abduction_study(dir: &Path, scenario: &str, result: &AbductionResul
         "equilibrium": "for each pose: sum of muscles[].force_vector_n + contact_force_n + external_loads[].force_n = 0; moments about head_centre_mm of muscles (at application_point_mm) and external loads (at point_mm) + external_couple_nmm = 0; contact_force_n acts at head_centre_mm; in a motion external_loads hold each arm segment's weight and d'Alembert force m(g - a) at its centre of mass and external_couple_nmm the segments' inertial couples -(I alpha + omega x I omega)",
         "poses": result.poses,
     });
-    let summary = serde_json::json!({
+    let mut summary = serde_json::json!({
         "study": if result.motion.is_some() { "motion" } else { "abduction" },
         "scenario": scenario,
         "motion": result.motion.as_ref().map(|m| serde_json::json!({
@@ -116,6 +206,9 @@ pub fn write_abduction_study(dir: &Path, scenario: &str, result: &AbductionResul
         "solver": { "times_s": result.times, "sweep_s": result.sweep_s, "compliance_solves": result.compliance_solves, "total_s": result.total_s },
         "profile": result.profile,
     });
+    if let Some(imp) = impingement_summary(result) {
+        summary["impingement"] = imp;
+    }
     let files = [
         ("results.csv", csv),
         ("poses.json", serde_json::to_vec_pretty(&poses).map_err(std::io::Error::other)?),

@@ -62,6 +62,10 @@ pub struct Scenario {
     pub solver: SolverSpec,
     #[serde(default)]
     pub output: OutputSpec,
+    /// Present: the humeral component's clearance to the glenoid's rim and the scapula, and muscle
+    /// paths through the scapula, at every pose (`impingement`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub impingement: Option<ImpingementSpec>,
     /// Present: a parametric study, every combination of the listed values of scenario keys
     /// (`study::plan`), each variant a whole abduction study.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -133,6 +137,53 @@ impl Default for Implant {
             mesh: None,
         }
     }
+}
+
+/// `[impingement]`: the surfaces checked at every pose of an abduction study (`impingement`).
+/// Present with no keys: the generated component against the rim and the bundled scapula.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImpingementSpec {
+    /// Height of the head's cap above the humeral cut, mm. Default 19: the mean humeral head
+    /// thickness of Iannotti et al. 1992 (J Bone Joint Surg Am 74:491, 140 shoulders: 19 ± 2.4 mm for a
+    /// radius of curvature of 24 ± 2.1 mm, the default head).
+    pub head_height_mm: f64,
+    /// Radius of the neck below the cut, mm. Default 12 (a modelling choice: the metaphysis just
+    /// under a 47 mm head's base; no implant's drawing is public).
+    pub neck_radius_mm: f64,
+    /// Length of the neck below the cut, mm. Default 20 (a modelling choice).
+    pub neck_length_mm: f64,
+    /// The scapula's surface: `"bundled"` (the thoracoscapular model's scapula, `data/bones/scapula.vtp`,
+    /// in its own frame), `"none"` (the rim only), or a `.vtp` file (VTK PolyData, ASCII; relative
+    /// to the scenario file) in the coordinates `scapula_frame` says. Default `"bundled"`.
+    pub scapula: String,
+    /// Coordinates of a scapula file: `"glenosim"` (the scapula frame, mm) or `"tsm"` (the
+    /// thoracoscapular model's scapula body frame, metres, scaled by that model's factors for its
+    /// `scapula.vtp`). Default `"glenosim"`; the bundled surface is always `"tsm"`.
+    pub scapula_frame: SurfaceFrame,
+}
+
+impl Default for ImpingementSpec {
+    fn default() -> Self {
+        Self { head_height_mm: 19.0, neck_radius_mm: 12.0, neck_length_mm: 20.0, scapula: BUNDLED_SCAPULA.into(), scapula_frame: SurfaceFrame::Glenosim }
+    }
+}
+
+/// `[impingement] scapula` for the surface compiled into glenosim.
+pub const BUNDLED_SCAPULA: &str = "bundled";
+/// `[impingement] scapula` for no scapula surface.
+pub const NO_SCAPULA: &str = "none";
+/// The bundled scapula surface (thoracoscapular model, CC BY 4.0: `data/bones/README.md`).
+pub const BUNDLED_SCAPULA_VTP: &str = include_str!("../../data/bones/scapula.vtp");
+
+/// Coordinates of a bone surface file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SurfaceFrame {
+    /// The glenosim scapula frame, mm.
+    Glenosim,
+    /// The thoracoscapular model's scapula body frame, metres (its geometry files).
+    Tsm,
 }
 
 /// Linear-elastic polyethylene. Defaults E = 500 MPa, ν = 0.4 (docs/MODEL.md §2).
@@ -583,6 +634,13 @@ impl LoadedScenario {
         self.scenario.implant.mesh.as_deref().map(|m| self.resolve(m))
     }
 
+    /// The user's scapula surface file (`[impingement] scapula`, neither "bundled" nor "none"),
+    /// resolved against the scenario's directory.
+    pub fn scapula_path(&self) -> Option<PathBuf> {
+        let imp = self.scenario.impingement.as_ref()?;
+        (imp.scapula != BUNDLED_SCAPULA && imp.scapula != NO_SCAPULA).then(|| self.resolve(Path::new(&imp.scapula)))
+    }
+
     /// An error message about this file without its leading `file: ` (for a message that
     /// names the file once, around an inner one).
     pub fn without_file_prefix(&self, message: &str) -> String {
@@ -634,6 +692,19 @@ impl LoadedScenario {
             GeometryError::InvalidValue { key, message } => self.invalid(&key, message),
             other => self.invalid("implant", other.to_string()),
         })?;
+        if let Some(imp) = &s.impingement {
+            positive("impingement.head_height_mm", imp.head_height_mm)?;
+            positive("impingement.neck_radius_mm", imp.neck_radius_mm)?;
+            positive("impingement.neck_length_mm", imp.neck_length_mm)?;
+            if let Some(path) = self.scapula_path() {
+                if !path.is_file() {
+                    return Err(self.invalid("impingement.scapula", format!("bone surface file {} does not exist", path.display())));
+                }
+            }
+            if s.load.is_some() {
+                return Err(self.invalid("impingement", "a contact study ([load]) has no arm poses to check: remove [impingement] or [load]"));
+            }
+        }
         if let Some(mesh) = self.mesh_path() {
             if !mesh.is_file() {
                 return Err(self.invalid("implant.mesh", format!("mesh file {} does not exist", mesh.display())));

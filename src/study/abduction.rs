@@ -21,11 +21,14 @@ use serde::Serialize;
 use crate::contact::{foundation_modulus_n_per_mm3, ArticularSurface, ContactSettings, SurfaceCompliance};
 use crate::fe::Material;
 use crate::geometry::{ArmPose, GlenoidFrame, HumeralCut, Kinematics, GRAVITY_M_PER_S2};
+use crate::geometry::frames::scapula_mesh_vertex_from_tsm;
+use crate::impingement::{HumeralComponent, ImpingementGeometry, SurfaceClearance};
 use crate::input::emg_table::EmgTable;
+use crate::input::triangle_surface::TriangleSurface;
 use crate::muscle::arm_load::ArmLoads;
 use crate::muscle::MuscleUnit;
 use crate::scenario::muscles::muscle_units;
-use crate::scenario::{EmgFile, LoadedScenario, BUNDLED_EMG_CSV};
+use crate::scenario::{EmgFile, LoadedScenario, SurfaceFrame, BUNDLED_EMG_CSV, BUNDLED_SCAPULA_VTP, NO_SCAPULA};
 use crate::sharing::settings::{EmgOutsideRange, SharingMethod, SharingSettings};
 use crate::sharing::{HertzPatch, ImplantRim, SharingError, StabilityLimit};
 use crate::solve::newton::Retry;
@@ -103,6 +106,28 @@ pub struct LoadResult {
     pub point_mm: [f64; 3],
 }
 
+/// The impingement checks at one pose (`[impingement]`).
+#[derive(Debug, Clone, Serialize)]
+pub struct PoseImpingement {
+    /// Clearance to the glenoid's rim.
+    pub rim: SurfaceClearance,
+    /// Clearance to the scapula, when a scapula surface is checked.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scapula: Option<SurfaceClearance>,
+    /// Units whose joint-crossing path passes through the scapula.
+    pub units_through_scapula: Vec<String>,
+}
+
+impl PoseImpingement {
+    /// The smaller of the rim's and the scapula's clearance, and which surface it is.
+    pub fn nearest(&self) -> (&'static str, SurfaceClearance) {
+        match self.scapula {
+            Some(s) if s.clearance_mm < self.rim.clearance_mm => ("scapula", s),
+            _ => ("glenoid_rim", self.rim),
+        }
+    }
+}
+
 /// One pose of one method.
 #[derive(Debug, Clone, Serialize)]
 pub struct PoseResult {
@@ -142,6 +167,10 @@ pub struct PoseResult {
     /// The angle the glenoid allows the joint force in its direction, degrees: the cone's half-angle for
     /// `cone`, the rim angle θ_rim − margin for `implant`, the rim angle θ_rim itself for `none`.
     pub allowed_angle_deg: f64,
+    /// The humeral component's clearance to the rim and the scapula and the muscle paths through the
+    /// scapula (`[impingement]`; converged poses only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub impingement: Option<PoseImpingement>,
     pub muscles: Vec<MuscleResult>,
     pub external_loads: Vec<LoadResult>,
     /// Pure couple of the external loads on the humerus (a motion's inertial moments; zero in a
@@ -214,6 +243,8 @@ pub struct AbductionSetup {
     pub co_contraction_emg: CoContraction,
     pub stability: StabilityLimit,
     pub rim: ImplantRim,
+    /// The surfaces checked for impingement at every pose (`[impingement]`), built once.
+    pub impingement: Option<ImpingementGeometry>,
 }
 
 pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
@@ -246,7 +277,12 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
             (None, Some(motion), poses, mass)
         }
     };
-    let (units, poses) = place_head(s, units, poses).map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
+    let offset = s
+        .implant
+        .head_placement()
+        .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?
+        .offset_humerus_mm(&HumeralCut::standard());
+    let (units, poses) = place_head(offset, units, poses);
     let body_weight_n = arm_mass_kg / ARM_MASS_FRACTION * GRAVITY_M_PER_S2;
     let frame = GlenoidFrame::new(s.implant.version_deg, s.implant.inclination_deg)
         .map_err(|e| StudyError::Input { file: file.clone(), message: e.to_string() })?;
@@ -308,7 +344,22 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
         emg_bounds_factor: sh.emg.bounds_factor,
     };
     let stability = sharing.stability;
-    Ok(AbductionSetup { units, sharing, poses, frame, kinematics, motion, body_weight_n, emg, co_contraction, co_contraction_emg, stability, rim })
+    let impingement = impingement_geometry(loaded, frame, offset)?;
+    Ok(AbductionSetup {
+        units,
+        sharing,
+        poses,
+        frame,
+        kinematics,
+        motion,
+        body_weight_n,
+        emg,
+        co_contraction,
+        co_contraction_emg,
+        stability,
+        rim,
+        impingement,
+    })
 }
 
 /// The one place the head's placement on the humeral cut (`[implant] head_offset_*_mm`) enters:
@@ -316,21 +367,77 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
 /// muscle's humerus-side points and every load point on the arm move by −o against the head
 /// centre (and the glenohumeral rotation centre, which is the head centre). Zero offset leaves
 /// every unit and load as it was, bit for bit.
-fn place_head(
-    s: &crate::scenario::Scenario,
-    units: Vec<MuscleUnit>,
-    poses: Vec<StudyPose>,
-) -> Result<(Vec<MuscleUnit>, Vec<StudyPose>), crate::geometry::GeometryError> {
-    let offset = s.implant.head_placement()?.offset_humerus_mm(&HumeralCut::standard());
+fn place_head(offset: Vector3<f64>, units: Vec<MuscleUnit>, poses: Vec<StudyPose>) -> (Vec<MuscleUnit>, Vec<StudyPose>) {
     if offset == Vector3::zeros() {
-        return Ok((units, poses));
+        return (units, poses);
     }
     let units = units.iter().map(|u| u.with_head_offset(offset)).collect();
     let poses = poses
         .into_iter()
         .map(|p| StudyPose { loads: p.loads.with_head_offset(&p.pose, offset), ..p })
         .collect();
-    Ok((units, poses))
+    (units, poses)
+}
+
+/// The `[impingement]` surfaces of a study: the humeral component from the implant's dimensions
+/// and its placement on the cut, the glenoid's rim, and the scapula (bundled, a user's `.vtp`, or none).
+/// A bone file that cannot be read or parsed is an input error naming it.
+fn impingement_geometry(loaded: &LoadedScenario, frame: GlenoidFrame, offset: Vector3<f64>) -> Result<Option<ImpingementGeometry>, StudyError> {
+    let s = &loaded.scenario;
+    let Some(spec) = &s.impingement else { return Ok(None) };
+    let file = loaded.path.display().to_string();
+    let input = |e: &dyn std::fmt::Display| StudyError::Input { file: file.clone(), message: e.to_string() };
+    let im = &s.implant;
+    let component =
+        HumeralComponent::new(im.head_radius_mm, spec.head_height_mm, spec.neck_radius_mm, spec.neck_length_mm, &HumeralCut::standard(), offset)
+            .map_err(|e| input(&e))?;
+    let in_glenosim = |surface: TriangleSurface, frame: SurfaceFrame| match frame {
+        SurfaceFrame::Glenosim => surface,
+        SurfaceFrame::Tsm => TriangleSurface {
+            vertices_mm: surface.vertices_mm.iter().map(|&v| scapula_mesh_vertex_from_tsm(Vector3::from(v) / 1000.0).into()).collect(),
+            triangles: surface.triangles,
+        },
+    };
+    let (surface, name) = match (spec.scapula.as_str(), loaded.scapula_path()) {
+        (NO_SCAPULA, _) => (None, String::new()),
+        (_, Some(path)) => {
+            let mm_per_unit = if spec.scapula_frame == SurfaceFrame::Tsm { 1000.0 } else { 1.0 };
+            let surface = TriangleSurface::read_vtp(&path, mm_per_unit).map_err(|e| input(&format_args!("impingement.scapula: {e}")))?;
+            (Some(in_glenosim(surface, spec.scapula_frame)), path.display().to_string())
+        }
+        _ => {
+            let name = "bundled: data/bones/scapula.vtp";
+            let surface = TriangleSurface::from_vtp_str(BUNDLED_SCAPULA_VTP, name, 1000.0).map_err(|e| input(&e))?;
+            (Some(in_glenosim(surface, SurfaceFrame::Tsm)), name.to_string())
+        }
+    };
+    let rim = (im.glenoid_radius_mm, im.rim_ap_mm, im.rim_si_mm);
+    let geometry = ImpingementGeometry::new(component, frame, rim, surface.as_ref().map(|s| (s, name.as_str())))
+        .map_err(|e| input(&format_args!("impingement.scapula: {e}")))?;
+    Ok(Some(geometry))
+}
+
+/// The clearances of the component at a solved pose and the units whose joint-crossing path (from the
+/// last scapula point to the first humerus point: path points `n_scapula − 1 ..= len − n_humerus`)
+/// passes through the scapula.
+fn pose_impingement(geometry: &ImpingementGeometry, units: &[MuscleUnit], pose: &ArmPose, head_centre_mm: Vector3<f64>, muscles: &[MuscleResult]) -> PoseImpingement {
+    let r = &pose.humerus_to_scapula;
+    let units_through_scapula = units
+        .iter()
+        .zip(muscles)
+        .filter(|(u, m)| {
+            let path: Vec<Vector3<f64>> = m.path_points_mm.iter().map(|&p| Vector3::from(p)).collect();
+            let from = u.scapula_points_mm.len().saturating_sub(1);
+            let to = path.len().saturating_sub(u.humerus_points_mm.len().saturating_sub(1));
+            from < to && geometry.crosses_scapula(&path[from..to])
+        })
+        .map(|(u, _)| u.name.clone())
+        .collect();
+    PoseImpingement {
+        rim: geometry.rim_clearance(head_centre_mm, r),
+        scapula: geometry.scapula_clearance(head_centre_mm, r),
+        units_through_scapula,
+    }
 }
 
 /// The joint force's angle from the inward normal and the angle the glenoid allows in its direction
@@ -557,6 +664,7 @@ pub fn run_abduction_on(
                         stability_active: eval.stability_active,
                         joint_force_angle_deg,
                         allowed_angle_deg,
+                        impingement: None,
                         muscles: eval
                             .muscles
                             .iter()
@@ -590,6 +698,10 @@ pub fn run_abduction_on(
                     result
                 }
             };
+            let mut result = result;
+            if let (Some(geometry), PoseStatus::Converged) = (&setup.impingement, result.status) {
+                result.impingement = Some(pose_impingement(geometry, &setup.units, pose, result.head_centre_mm.into(), &result.muscles));
+            }
             if *method == SharingMethod::Emg && emg_units.is_empty() {
                 emg_units = result.muscles.iter().filter(|m| m.emg_driven).map(|m| m.name.clone()).collect();
             }
@@ -765,6 +877,7 @@ fn failed_pose(
         stability_active: false,
         joint_force_angle_deg: f64::NAN,
         allowed_angle_deg: f64::NAN,
+        impingement: None,
         muscles: Vec::new(),
         external_loads: Vec::new(),
         external_couple_nmm: [f64::NAN; 3],
