@@ -6,6 +6,8 @@
 //!   weight on the right, one line per method;
 //! - `head_translation`: head-centre translation from the seated position (glenoid frame, mm),
 //!   AP and SI panels, one line per method;
+//! - `clearance` (with `[impingement]`): the humeral component's clearance to the glenoid's rim
+//!   and to the scapula against elevation, one line per method, the first contact marked;
 //! - `glenoid_pressure`: the glenoid face (articular surface projected on its AP–SI plane,
 //!   glenoid frame) coloured by contact pressure at chosen elevations (the converged pose
 //!   nearest each), one row per method, one colour scale for all panels, with the
@@ -35,7 +37,8 @@ use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
 use crate::contact::ArticularSurface;
-use crate::study::abduction::{AbductionResult, PoseResult, PoseStatus};
+use crate::impingement::first_contact;
+use crate::study::abduction::{AbductionResult, PoseImpingement, PoseResult, PoseStatus};
 use crate::study::motion::MotionResult;
 
 use crate::file_write::write_atomic;
@@ -441,6 +444,62 @@ fn plots(result: &AbductionResult, surface: &ArticularSurface, angles_deg: &[f64
         ),
         lines_figure(title, &note, vec![panel(0, "AP (+ anterior)"), panel(1, "SI (+ superior)")], (1, 2), (680, 500)),
     ));
+
+    // Clearance of the humeral component to the rim and the scapula ([impingement]).
+    if result.poses.iter().any(|p| p.impingement.is_some()) {
+        let has_scapula = result.poses.iter().any(|p| p.impingement.as_ref().is_some_and(|i| i.scapula.is_some()));
+        let mut contacts = Vec::new();
+        let mut panels = Vec::new();
+        for (what, pick) in [
+            ("glenoid rim", (&|i: &PoseImpingement| Some(i.rim.clearance_mm)) as &dyn Fn(&PoseImpingement) -> Option<f64>),
+            ("scapula", &|i: &PoseImpingement| i.scapula.map(|s| s.clearance_mm)),
+        ] {
+            if what == "scapula" && !has_scapula {
+                continue;
+            }
+            let value = |p: &PoseResult| p.impingement.as_ref().and_then(pick);
+            let mut lines = lines_of(result, &value);
+            let (x0, x1) = elevation_range(result);
+            let top = lines.iter().flat_map(|l| l.segments.iter().flatten().map(|p| p.1)).fold(0.0f64, f64::max);
+            // contact: a clearance of 0 (grey line); the first contact of each method: a vertical line in its colour
+            lines.push(Line { colour: RGBColor(120, 120, 120), width: 1, segments: vec![vec![(x0, 0.0), (x1, 0.0)]], constrained: Vec::new() });
+            for (method, colour) in method_colours(result) {
+                let poses: Vec<&PoseResult> = result.poses.iter().filter(|p| p.method == method && value(p).is_some()).collect();
+                let xs: Vec<f64> = poses.iter().map(|p| x_of(p)).collect();
+                let vs: Vec<f64> = poses.iter().filter_map(|p| value(p)).collect();
+                match first_contact(&xs, &vs) {
+                    Some(x) => {
+                        contacts.push(format!("{method} with the {what} at {x:.1}"));
+                        lines.push(Line { colour, width: 2, segments: vec![vec![(x, 0.0), (x, top.max(1.0))]], constrained: Vec::new() });
+                    }
+                    None => contacts.push(format!("{method}: none with the {what}")),
+                }
+            }
+            panels.push(Panel {
+                title: format!("clearance to the {what}"),
+                y_desc: "clearance (mm)".into(),
+                lines,
+                from_zero: true,
+                min_span: 0.0,
+                secondary: None,
+                bars: false,
+            });
+        }
+        let n = panels.len();
+        let title = format!("Clearance of the humeral component {against}");
+        out.push((
+            (
+                "clearance".to_string(),
+                title.clone(),
+                format!(
+                    "Smallest distance (mm) from the humeral component (the head's base disc at the cut and the neck) to the glenoid's rim{} at each converged pose, minus the penetration depth where they overlap; one line per method, the grey line a clearance of 0 (contact). First contact, a vertical line in the method's colour: {}. {long_note}",
+                    if has_scapula { " and to the scapula" } else { "" },
+                    contacts.join("; ")
+                ),
+            ),
+            lines_figure(title, &note, panels, (1, n), (680, 500)),
+        ));
+    }
 
     if let Some(motion) = &result.motion {
         out.extend(motion_plots(result, motion, &legend, &note));
