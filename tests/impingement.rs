@@ -154,3 +154,47 @@ fn bad_bone_files_are_refused_with_the_file_named_and_nothing_written() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_study_with_impingement_writes_its_columns_summary_and_figure_and_one_without_does_not() {
+    // Coarse mesh, three poses, the stress method: the files a user reads. The clearance columns
+    // hold the smaller of the two surfaces' clearances, and the summary's smallest clearance is the
+    // smallest of the table's.
+    let dir = common::scratch("impingement", "e2e");
+    let base = "[mesh]\ncontact_size_mm = 0.6\n[kinematics]\nelevation_deg = { from = 0.0, to = 120.0, step = 60.0 }\n[sharing]\nmethods = [\"stress\"]\n";
+    for (name, extra) in [("with", "[impingement]\n"), ("without", "")] {
+        let scenario = dir.join(format!("{name}.toml"));
+        std::fs::write(&scenario, format!("{base}{extra}")).unwrap();
+        let out = dir.join(format!("out-{name}"));
+        let o = common::glenosim_command().arg("run").arg(&scenario).arg("--out").arg(&out).arg("--quiet").output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        if name == "without" {
+            assert!(!header.contains(&"clearance_mm") && summary.get("impingement").is_none());
+            assert!(!out.join("figures/clearance.png").exists());
+            continue;
+        }
+        let col = |k: &str| header.iter().position(|h| *h == k).unwrap_or_else(|| panic!("no column {k}"));
+        let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
+        assert_eq!(rows.len(), 3);
+        let mut smallest_rim = f64::INFINITY;
+        for r in &rows {
+            let (c, rim, scap): (f64, f64, f64) =
+                (r[col("clearance_mm")].parse().unwrap(), r[col("clearance_rim_mm")].parse().unwrap(), r[col("clearance_scapula_mm")].parse().unwrap());
+            assert_eq!(c, rim.min(scap));
+            assert_eq!(r[col("clearance_surface")], if rim <= scap { "glenoid_rim" } else { "scapula" });
+            // the default component keeps clear of both over this sweep (README's measurement: ≥ 0.24 mm)
+            assert!(c > 0.0 && c < 20.0, "{c}");
+            smallest_rim = smallest_rim.min(rim);
+        }
+        let stress = &summary["impingement"]["methods"]["stress"];
+        assert_eq!(stress["poses_checked"], 3);
+        assert!((stress["glenoid_rim"]["smallest_clearance_mm"].as_f64().unwrap() - smallest_rim).abs() < 1e-6);
+        assert!(stress["glenoid_rim"]["first_contact"].is_null());
+        assert!(out.join("figures/clearance.png").exists() && out.join("figures/clearance.svg").exists());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -235,10 +235,7 @@ impl ImpingementGeometry {
     fn part_clearance(part: &Cylinder, pose: &Pose, surface: &dyn Shape) -> (f64, Vector3<f64>) {
         let id = Pose::IDENTITY;
         match query::closest_points(pose, part, &id, surface, SEARCH_DISTANCE_MM) {
-            Ok(ClosestPoints::WithinMargin(_, on_surface)) => {
-                let d = query::distance(pose, part, &id, surface).map(|d| d.distance).unwrap_or(f64::NAN);
-                (d, vector3(on_surface))
-            }
+            Ok(ClosestPoints::WithinMargin(on_part, on_surface)) => ((on_part - on_surface).length(), vector3(on_surface)),
             Ok(ClosestPoints::Intersecting) => match query::contact(pose, part, &id, surface, 0.0) {
                 Ok(Some(contact)) => (contact.dist.min(0.0), vector3(contact.point2)),
                 _ => (0.0, vector3(pose.translation)),
