@@ -198,3 +198,23 @@ fn a_study_with_impingement_writes_its_columns_summary_and_figure_and_one_withou
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn impingement_keys_are_checked_by_name() {
+    use glenosim::scenario::LoadedScenario;
+    let p = std::path::Path::new("s.toml");
+    let ok = LoadedScenario::from_str("[impingement]\n", p).unwrap();
+    let spec = ok.scenario.impingement.as_ref().unwrap();
+    assert_eq!((spec.head_height_mm, spec.neck_radius_mm, spec.neck_length_mm, spec.scapula.as_str()), (19.0, 12.0, 20.0, "bundled"));
+    assert!(ok.resolved_toml().contains("[impingement]") && ok.resolved_toml().contains("head_height_mm = 19.0"), "glenosim check prints the defaults");
+    for (text, key) in [
+        ("[impingement]\nneck_radius_mm = -1.0\n", "impingement.neck_radius_mm"),
+        ("[impingement]\nhead_height_mm = 0.0\n", "impingement.head_height_mm"),
+        ("[impingement]\nscapula = \"nowhere.vtp\"\n", "impingement.scapula"),
+        ("[impingement]\nneck_width_mm = 3.0\n", "neck_width_mm"),
+        ("[impingement]\n[load]\nhead_force_n = [0.0, 0.0, -500.0]\n", "impingement"),
+    ] {
+        let e = LoadedScenario::from_str(text, p).unwrap_err().to_string();
+        assert!(e.contains(key), "{text}: {e}");
+    }
+}
