@@ -11,6 +11,10 @@
 //! head translation t = Qᵀ(c − c₀) relative to the seated head c₀ (AP = tₓ, SI = t_y,
 //! normal = t_z), joint force |F_c| in N and in body weights (BW = arm mass / 0.050 · g,
 //! the arm being 5.0 % of body mass: Winter 2005, `reference/arm_inertia.csv`).
+//!
+//! The head's placement on the humeral cut enters at one place, [`place_head`] (docs/MODEL.md §15);
+//! with `[impingement]` each converged pose also reports the humeral component's clearance to the
+//! rim and the scapula and the units whose path crosses the scapula ([`PoseImpingement`]).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
