@@ -32,7 +32,7 @@ use std::collections::HashMap;
 mod compliance;
 mod foundation;
 pub mod head_shape;
-pub use compliance::{ComplianceStore, SurfaceCompliance, BLOCK_NODES};
+pub use compliance::{CacheError, ComplianceStore, SurfaceCompliance, BLOCK_NODES};
 pub use foundation::{foundation_modulus_n_per_mm3, solve_foundation_contact, solve_foundation_contact_on};
 pub use head_shape::{HeadPose, HeadShape, MeshHead, Projection};
 

@@ -6,11 +6,12 @@
 //! - [`emg_time_table`]: time-indexed EMG of a measured motion (CSV, for validation) →
 //!   `EmgTimeSeries`, resampled linearly to the motion's frames.
 //! - [`gmsh`]: Gmsh MSH 4.1 (ASCII, binary) and 2.2 (ASCII) glenoid meshes → `mesh::GlenoidMesh`.
+//! - [`vtp`]: VTK PolyData XML surfaces (the bones) → `TriangleSurface`.
+//! - [`triangle_surface`]: a triangle surface in mm (`TriangleSurface`), what surface files become.
 //! - [`rhythm_csv`]: scapular rhythm tables (the user's and McClure 2001) → `geometry::ScapularRhythm`.
 //! - [`obj`]: Wavefront OBJ surfaces → [`triangle_surface::TriangleSurface`].
 //! - [`stl`]: STL surfaces (ASCII, binary) → [`triangle_surface::TriangleSurface`], and the checks of a
 //!   humeral head mesh (closed, in mm, outward, around its origin).
-//! - [`triangle_surface`]: the triangle-surface type shared by the geometry readers.
 
 pub mod emg_table;
 pub mod emg_time_table;
@@ -19,3 +20,4 @@ pub mod obj;
 pub mod rhythm_csv;
 pub mod stl;
 pub mod triangle_surface;
+pub mod vtp;
