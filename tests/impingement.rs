@@ -218,3 +218,62 @@ fn impingement_keys_are_checked_by_name() {
         assert!(e.contains(key), "{text}: {e}");
     }
 }
+
+#[test]
+fn a_user_stl_scapula_gives_the_bundled_surface_s_clearances_and_a_garbled_one_is_refused() {
+    // The bundled scapula mapped into the glenosim scapula frame (mm) and written as a binary STL:
+    // the same surface, so the same clearances, up to the STL's f32 coordinates (about 1e-5 mm at
+    // 100 mm from the origin; 1e-4 mm allowed).
+    let dir = common::scratch("impingement", "stl-bone");
+    let text = std::fs::read_to_string(common::repo_path("data/bones/scapula.vtp")).unwrap();
+    let bundled = TriangleSurface::from_vtp_str(&text, "scapula.vtp", 1000.0).unwrap();
+    let in_glenosim = TriangleSurface {
+        vertices_mm: bundled
+            .vertices_mm
+            .iter()
+            .map(|&v| glenosim::geometry::frames::scapula_mesh_vertex_from_tsm(Vector3::from(v) / 1000.0).into())
+            .collect(),
+        triangles: bundled.triangles.clone(),
+    };
+    glenosim::input::stl::write_stl(&dir.join("scapula.stl"), &in_glenosim).unwrap();
+    let base = "[mesh]\ncontact_size_mm = 0.6\n[kinematics]\nelevation_deg = { from = 0.0, to = 120.0, step = 60.0 }\n[sharing]\nmethods = [\"stress\"]\n";
+    let clearances = |name: &str, impingement: &str| -> Vec<f64> {
+        let scenario = dir.join(format!("{name}.toml"));
+        std::fs::write(&scenario, format!("{base}{impingement}")).unwrap();
+        let out = dir.join(format!("out-{name}"));
+        let o = common::glenosim_command().arg("run").arg(&scenario).arg("--out").arg(&out).arg("--quiet").output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = header.iter().position(|h| *h == "clearance_scapula_mm").unwrap();
+        lines.map(|l| l.split(',').nth(col).unwrap().parse().unwrap()).collect()
+    };
+    let from_bundled = clearances("bundled", "[impingement]\n");
+    let from_stl = clearances("stl", "[impingement]\nscapula = \"scapula.stl\"\nscapula_frame = \"glenosim\"\n");
+    assert_eq!(from_bundled.len(), 3);
+    for (a, b) in from_bundled.iter().zip(&from_stl) {
+        assert!((a - b).abs() < 1e-4, "bundled {a} mm, STL {b} mm");
+    }
+    std::fs::write(dir.join("garbled.stl"), "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 oops\n").unwrap();
+    let scenario = dir.join("garbled.toml");
+    std::fs::write(&scenario, format!("{base}[impingement]\nscapula = \"garbled.stl\"\n")).unwrap();
+    let out = dir.join("out-garbled");
+    let o = common::glenosim_command().arg("run").arg(&scenario).arg("--out").arg(&out).output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("impingement.scapula") && stderr.contains("garbled.stl") && !stderr.contains("panicked"), "{stderr}");
+    assert!(!out.exists(), "nothing is written");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn impingement_is_refused_with_a_head_that_is_not_a_sphere() {
+    // The component's base disc is where the head sphere meets the cut: defined for a sphere only.
+    use glenosim::scenario::LoadedScenario;
+    let text = "[implant]\nhead_radius_mm = 24.0\n[impingement]\n";
+    assert!(LoadedScenario::from_str(text, std::path::Path::new("s.toml")).is_ok());
+    let text = "[implant]\nhead_semi_axes_mm = [24.0, 26.0, 24.0]\n[impingement]\n";
+    let e = LoadedScenario::from_str(text, std::path::Path::new("s.toml")).unwrap_err().to_string();
+    assert!(e.contains("impingement") && e.contains("spherical head"), "{e}");
+}

@@ -166,7 +166,7 @@ pub struct ImpingementSpec {
     /// Length of the neck below the cut, mm. Default 20 (a modelling choice).
     pub neck_length_mm: f64,
     /// The scapula's surface: `"bundled"` (the thoracoscapular model's scapula, `data/bones/scapula.vtp`,
-    /// in its own frame), `"none"` (the rim only), or a `.vtp` file (VTK PolyData, ASCII; relative
+    /// in its own frame), `"none"` (the rim only), or a `.vtp` (VTK PolyData, ASCII), `.stl` or `.obj` file (relative
     /// to the scenario file) in the coordinates `scapula_frame` says. Default `"bundled"`.
     pub scapula: String,
     /// Coordinates of a scapula file: `"glenosim"` (the scapula frame, mm) or `"tsm"` (the
@@ -769,6 +769,15 @@ impl LoadedScenario {
             positive("impingement.head_height_mm", imp.head_height_mm)?;
             positive("impingement.neck_radius_mm", imp.neck_radius_mm)?;
             positive("impingement.neck_length_mm", imp.neck_length_mm)?;
+            // The component's base disc is where the head sphere meets the cut (docs/MODEL.md §15):
+            // it is defined for a spherical head only.
+            if im.head_semi_axes_mm.is_some() || im.head_mesh.is_some() {
+                return Err(self.invalid(
+                    "impingement",
+                    "the humeral component checked for impingement is built for a spherical head (`implant.head_radius_mm`); \
+                     with `head_semi_axes_mm` or `head_mesh` remove [impingement]",
+                ));
+            }
             if let Some(path) = self.scapula_path() {
                 if !path.is_file() {
                     return Err(self.invalid("impingement.scapula", format!("bone surface file {} does not exist", path.display())));

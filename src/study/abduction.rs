@@ -433,7 +433,7 @@ fn impingement_geometry(loaded: &LoadedScenario, frame: GlenoidFrame, offset: Ve
         (NO_SCAPULA, _) => (None, String::new()),
         (_, Some(path)) => {
             let mm_per_unit = if spec.scapula_frame == SurfaceFrame::Tsm { 1000.0 } else { 1.0 };
-            let surface = TriangleSurface::read_vtp(&path, mm_per_unit).map_err(|e| input(&format_args!("impingement.scapula: {e}")))?;
+            let surface = read_bone_surface(&path, mm_per_unit).map_err(|e| input(&format_args!("impingement.scapula: {e}")))?;
             (Some(in_glenosim(surface, spec.scapula_frame)), path.display().to_string())
         }
         _ => {
@@ -446,6 +446,18 @@ fn impingement_geometry(loaded: &LoadedScenario, frame: GlenoidFrame, offset: Ve
     let geometry = ImpingementGeometry::new(component, frame, rim, surface.as_ref().map(|s| (s, name.as_str())))
         .map_err(|e| input(&format_args!("impingement.scapula: {e}")))?;
     Ok(Some(geometry))
+}
+
+/// A bone surface file by its extension: `.stl` (ASCII or binary) or `.obj` through the head-mesh
+/// readers, anything else as VTK PolyData (`.vtp`); coordinates scaled by `mm_per_unit`.
+fn read_bone_surface(path: &std::path::Path, mm_per_unit: f64) -> Result<TriangleSurface, String> {
+    let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let surface = match extension.as_deref() {
+        Some("stl") => crate::input::stl::read_stl(path).map_err(|e| e.to_string())?,
+        Some("obj") => crate::input::obj::read_obj(path).map_err(|e| e.to_string())?,
+        _ => return TriangleSurface::read_vtp(path, mm_per_unit).map_err(|e| e.to_string()),
+    };
+    Ok(TriangleSurface { vertices_mm: surface.vertices_mm.iter().map(|v| v.map(|x| x * mm_per_unit)).collect(), triangles: surface.triangles })
 }
 
 /// The clearances of the component at a solved pose and the units whose joint-crossing path (from the
