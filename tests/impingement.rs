@@ -155,30 +155,40 @@ fn bad_bone_files_are_refused_with_the_file_named_and_nothing_written() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The three-pose stress sweep on a coarse mesh that the end-to-end tests run.
+const SHORT_SWEEP: &str =
+    "[mesh]\ncontact_size_mm = 0.6\n[kinematics]\nelevation_deg = { from = 0.0, to = 120.0, step = 60.0 }\n[sharing]\nmethods = [\"stress\"]\n";
+
+/// Runs `SHORT_SWEEP` followed by `extra` as `DIR/NAME.toml` into `DIR/out-NAME` (it must succeed)
+/// and returns the output directory and `results.csv`'s header and rows.
+fn run_short_sweep(dir: &std::path::Path, name: &str, extra: &str) -> (std::path::PathBuf, Vec<String>, Vec<Vec<String>>) {
+    let scenario = dir.join(format!("{name}.toml"));
+    std::fs::write(&scenario, format!("{SHORT_SWEEP}{extra}")).unwrap();
+    let out = dir.join(format!("out-{name}"));
+    let o = common::glenosim_command().arg("run").arg(&scenario).arg("--out").arg(&out).arg("--quiet").output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap().split(',').map(str::to_string).collect();
+    let rows = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
+    (out, header, rows)
+}
+
 #[test]
 fn a_study_with_impingement_writes_its_columns_summary_and_figure_and_one_without_does_not() {
     // Coarse mesh, three poses, the stress method: the files a user reads. The clearance columns
     // hold the smaller of the two surfaces' clearances, and the summary's smallest clearance is the
     // smallest of the table's.
     let dir = common::scratch("impingement", "e2e");
-    let base = "[mesh]\ncontact_size_mm = 0.6\n[kinematics]\nelevation_deg = { from = 0.0, to = 120.0, step = 60.0 }\n[sharing]\nmethods = [\"stress\"]\n";
     for (name, extra) in [("with", "[impingement]\n"), ("without", "")] {
-        let scenario = dir.join(format!("{name}.toml"));
-        std::fs::write(&scenario, format!("{base}{extra}")).unwrap();
-        let out = dir.join(format!("out-{name}"));
-        let o = common::glenosim_command().arg("run").arg(&scenario).arg("--out").arg(&out).arg("--quiet").output().unwrap();
-        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-        let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
-        let mut lines = csv.lines();
-        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let (out, header, rows) = run_short_sweep(&dir, name, extra);
         let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
         if name == "without" {
-            assert!(!header.contains(&"clearance_mm") && summary.get("impingement").is_none());
+            assert!(!header.iter().any(|h| h == "clearance_mm") && summary.get("impingement").is_none());
             assert!(!out.join("figures/clearance.png").exists());
             continue;
         }
         let col = |k: &str| header.iter().position(|h| *h == k).unwrap_or_else(|| panic!("no column {k}"));
-        let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
         assert_eq!(rows.len(), 3);
         let mut smallest_rim = f64::INFINITY;
         for r in &rows {
@@ -236,18 +246,10 @@ fn a_user_stl_scapula_gives_the_bundled_surface_s_clearances_and_a_garbled_one_i
         triangles: bundled.triangles.clone(),
     };
     glenosim::input::stl::write_stl(&dir.join("scapula.stl"), &in_glenosim).unwrap();
-    let base = "[mesh]\ncontact_size_mm = 0.6\n[kinematics]\nelevation_deg = { from = 0.0, to = 120.0, step = 60.0 }\n[sharing]\nmethods = [\"stress\"]\n";
     let clearances = |name: &str, impingement: &str| -> Vec<f64> {
-        let scenario = dir.join(format!("{name}.toml"));
-        std::fs::write(&scenario, format!("{base}{impingement}")).unwrap();
-        let out = dir.join(format!("out-{name}"));
-        let o = common::glenosim_command().arg("run").arg(&scenario).arg("--out").arg(&out).arg("--quiet").output().unwrap();
-        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-        let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
-        let mut lines = csv.lines();
-        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let col = header.iter().position(|h| *h == "clearance_scapula_mm").unwrap();
-        lines.map(|l| l.split(',').nth(col).unwrap().parse().unwrap()).collect()
+        let (_, header, rows) = run_short_sweep(&dir, name, impingement);
+        let col = header.iter().position(|h| h == "clearance_scapula_mm").unwrap();
+        rows.iter().map(|r| r[col].parse().unwrap()).collect()
     };
     let from_bundled = clearances("bundled", "[impingement]\n");
     let from_stl = clearances("stl", "[impingement]\nscapula = \"scapula.stl\"\nscapula_frame = \"glenosim\"\n");
@@ -257,7 +259,7 @@ fn a_user_stl_scapula_gives_the_bundled_surface_s_clearances_and_a_garbled_one_i
     }
     std::fs::write(dir.join("garbled.stl"), "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 oops\n").unwrap();
     let scenario = dir.join("garbled.toml");
-    std::fs::write(&scenario, format!("{base}[impingement]\nscapula = \"garbled.stl\"\n")).unwrap();
+    std::fs::write(&scenario, format!("{SHORT_SWEEP}[impingement]\nscapula = \"garbled.stl\"\n")).unwrap();
     let out = dir.join("out-garbled");
     let o = common::glenosim_command().arg("run").arg(&scenario).arg("--out").arg(&out).output().unwrap();
     let stderr = String::from_utf8_lossy(&o.stderr);
