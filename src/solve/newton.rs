@@ -27,6 +27,8 @@
 //! - stagnation: after more than 8 residuals, the last is above half the one five iterations
 //!   before (Newton near a root gains orders of magnitude in a few steps; a flipping active
 //!   set that holds it gains less than a halving);
+//! - the problem says no equilibrium exists near the accepted state (its physics, e.g. a
+//!   force no contact there can balance): checked before every iteration, not retried;
 //! - the iteration limit.
 //!
 //! A run that did not converge may be retried once from a start the problem proposes
@@ -108,6 +110,13 @@ pub trait NewtonProblem<const N: usize> {
         Vec::new()
     }
 
+    /// Why no equilibrium can exist near the accepted state `at`, when the problem can tell from
+    /// its physics (e.g. a force that no contact there can balance): the run then stops at once
+    /// with that reason, and is not retried. `None` (go on) by default.
+    fn no_equilibrium(&self, _at: &Self::Data) -> Option<String> {
+        None
+    }
+
     /// A second start after a run that ended unconverged at `last`, or `None` for no retry.
     /// The problem may also reset its own warm starts here.
     fn restart(&mut self, _last: &Self::Data) -> Result<Option<SVector<f64, N>>, Self::Error> {
@@ -160,6 +169,10 @@ pub struct NewtonRecord {
     /// Why the iteration stopped without converging.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stop_reason: Option<String>,
+    /// True when the run stopped because the problem found no equilibrium near an accepted
+    /// state ([`NewtonProblem::no_equilibrium`]); `stop_reason` says why.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub no_equilibrium: bool,
     /// True when the reported run is the retry from the problem's restart.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub restarted: bool,
@@ -194,7 +207,7 @@ pub fn solve<const N: usize, P: NewtonProblem<N>>(
     control: NewtonControl,
 ) -> Result<Solution<N, P::Data>, NewtonError<P::Error>> {
     let first = run(problem, start, settings, control.cancel)?;
-    if first.record.converged || control.retry == Retry::Never {
+    if first.record.converged || first.record.no_equilibrium || control.retry == Retry::Never {
         return Ok(first);
     }
     let Some(restart) = problem.restart(&first.evaluation.data).map_err(NewtonError::Problem)? else {
@@ -240,6 +253,11 @@ fn run<const N: usize, P: NewtonProblem<N>>(
         let step = newton_step(problem, &current);
         if only_increment_left && current.tangent.is_some() && step.norm() <= settings.increment_tolerance_mm {
             record.converged = true;
+            break;
+        }
+        if let Some(reason) = problem.no_equilibrium(&current.data) {
+            record.stop_reason = Some(reason);
+            record.no_equilibrium = true;
             break;
         }
         record.iterations += 1;

@@ -427,6 +427,24 @@ impl NewtonProblem<3> for PoseProblem<'_, '_> {
         changed
     }
 
+    /// The rim check on every Newton iterate of the exact solve (docs/MODEL.md §9, Fail-fast):
+    /// a head whose contact reaches the rim while muscles + loads point past the rim's angle
+    /// (by more than the check's margin) cannot be held by the frictionless cap, whose contact
+    /// force lies in the cone of its normals within the rim.
+    fn no_equilibrium(&self, at: &PoseEvaluation) -> Option<String> {
+        let (rim, margin_deg) = self.input.rim_check.as_ref()?;
+        if self.model != ContactModel::Elastic || !at.contact.touches_rim {
+            return None;
+        }
+        let check = resultant_against_rim(self.input, at.muscle_and_load_resultant_n(), rim, *margin_deg);
+        check.beyond_rim().then(|| {
+            format!(
+                "the head's contact reached the rim while muscles + loads point {:.1}° from the glenoid normal (shear/compression {:.2}) at azimuth {:.0}°, where the rim allows {:.1}° (+ {:.1}° for edge loading): no equilibrium, the head would dislocate",
+                check.angle_deg, check.shear_over_compression, check.azimuth_deg, check.rim_deg, check.margin_deg
+            )
+        })
+    }
+
     /// Newton can stall where the sharing's active set (bounds, cone facets) flips between
     /// iterates: restart from the head seated along the resultant, with a cold contact set.
     fn restart(&mut self, last: &PoseEvaluation) -> Result<Option<Vector3<f64>>, PoseError> {
@@ -766,7 +784,12 @@ impl std::fmt::Display for RimCheck {
 /// + load resultant outside it (by more than `margin_deg`, what the elastic rim edge lets the
 /// force tilt past the rim normal) has no equilibrium near the seat.
 pub fn rim_check(input: &PoseInput, seat: &RigidSeat, rim: &ImplantRim, margin_deg: f64) -> RimCheck {
-    let g = input.frame.vector_to_glenoid(seat.resultant_n);
+    resultant_against_rim(input, seat.resultant_n, rim, margin_deg)
+}
+
+/// The muscle + load resultant `resultant_n` (scapula frame) against the rim cone of `rim`.
+fn resultant_against_rim(input: &PoseInput, resultant_n: Vector3<f64>, rim: &ImplantRim, margin_deg: f64) -> RimCheck {
+    let g = input.frame.vector_to_glenoid(resultant_n);
     let (angle_deg, rim_deg) = rim.angle_and_rim_deg(g.into());
     let shear = (g.x * g.x + g.y * g.y).sqrt();
     RimCheck {

@@ -60,8 +60,10 @@ pub enum PoseStatus {
     Infeasible,
     /// The contact or the sharing solver failed for another reason (message given).
     Failed,
-    /// The muscle + load resultant at the rigidly seated head points past the rim (the
-    /// fail-fast check, `solver.fail_fast`): no equilibrium near, no Newton iteration run.
+    /// The muscle + load resultant points past the rim (the fail-fast check,
+    /// `solver.fail_fast`): at the rigidly seated head (no Newton iteration run), or at a
+    /// Newton iterate whose contact reaches the rim (the solve stopped there, its last
+    /// iterate reported). No equilibrium near.
     BeyondRim,
 }
 
@@ -650,7 +652,11 @@ pub fn run_abduction_on(
             }
             let result = match outcome {
                 Ok((eval, record)) => {
-                    let status = if record.converged { PoseStatus::Converged } else { PoseStatus::NotConverged };
+                    let status = match (record.converged, record.no_equilibrium) {
+                        (true, _) => PoseStatus::Converged,
+                        (false, true) => PoseStatus::BeyondRim,
+                        (false, false) => PoseStatus::NotConverged,
+                    };
                     if record.converged {
                         start = eval.head_centre_mm;
                         warm = eval.contact.active.clone();
