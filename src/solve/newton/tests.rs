@@ -220,3 +220,44 @@ fn a_residual_at_its_floor_within_tolerance_stops_on_the_newton_increment_withou
     assert_eq!(rec.iterations, 1, "{rec:?}");
     assert_eq!(rec.line_search_cuts, 0, "{rec:?}");
 }
+
+/// x² + 1 = 0 again (no root), with a problem that can tell: at |x| ≥ 2 it says there is no
+/// equilibrium. From x = 4 the first state already meets the test: the run stops before any
+/// iteration, with the problem's reason, and the restart (from 11, on the side of the root at 12
+/// with `root_side_from = 10`, where a retry would converge) is not tried.
+struct KnowsNoRoot(NoRoot);
+
+impl NewtonProblem<1> for KnowsNoRoot {
+    type Data = f64;
+    type Error = std::convert::Infallible;
+    fn evaluate(&mut self, x: &Vector1<f64>, _: Option<&f64>) -> Result<Evaluation<1, f64>, Self::Error> {
+        let e = self.0.evaluate(x, None)?;
+        Ok(Evaluation { residual: e.residual, tangent: e.tangent, residual_scale_n: e.residual_scale_n, data: x[0] })
+    }
+    fn fallback_step(&self, at: &Evaluation<1, f64>) -> Vector1<f64> {
+        -0.1 * at.residual
+    }
+    fn no_equilibrium(&self, x: &f64) -> Option<String> {
+        (x.abs() >= 2.0).then(|| format!("|x| = {x} ≥ 2"))
+    }
+    fn restart(&mut self, _: &f64) -> Result<Option<SVector<f64, 1>>, Self::Error> {
+        Ok(Some(Vector1::new(11.0)))
+    }
+}
+
+#[test]
+fn a_problem_that_sees_no_equilibrium_stops_the_run_without_retry() {
+    let mut p = KnowsNoRoot(NoRoot { root_side_from: 10.0 });
+    let control = NewtonControl { cancel: None, retry: Retry::OnceFromRestart };
+    let s = solve(&mut p, Vector1::new(4.0), &NewtonSettings::default(), control).unwrap();
+    let rec = &s.record;
+    assert!(!rec.converged && rec.no_equilibrium && !rec.restarted, "{rec:?}");
+    assert_eq!(rec.iterations, 0);
+    assert_eq!(rec.stop_reason.as_deref(), Some("|x| = 4 ≥ 2"));
+    // From x = 0.5 (without the root side) the accepted iterates keep |r| = x² + 1 below its
+    // start 1.25, so |x| < 0.5: the test never fires, and the run stops as the plain problem's does.
+    let mut p = KnowsNoRoot(NoRoot { root_side_from: f64::INFINITY });
+    let s = solve(&mut p, Vector1::new(0.5), &NewtonSettings::default(), NewtonControl::default()).unwrap();
+    let reason = s.record.stop_reason.as_deref().unwrap();
+    assert!(!s.record.no_equilibrium && (reason.contains("stagnated") || reason.contains("no step reduces")), "{:?}", s.record);
+}
