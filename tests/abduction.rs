@@ -598,3 +598,32 @@ fn how_a_sweep_is_sped_up_changes_no_converged_result_beyond_1e_6_mm() {
     assert!(glenosim::output::compliance_cache::write(&out, &prepared, &read).unwrap().is_none());
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Fail fast on the Newton iterates (issue 12 part 4, docs/MODEL.md §9): the frontal-plane lift of
+/// a 19.6 N hand load without a stability limit (the `no_equilibrium` workload of
+/// benches/cost_per_pose.rs, at 100–120°, on the coarse mesh). Where the head's contact reaches the
+/// rim with the joint force past the rim or past what a patch cut by the rim transmits
+/// (θ_rim − ½θ_p), the pose stops there as `beyond_rim` with the angles, instead of stagnating after
+/// 51 to 93 contact solves (measured on that workload before the check: README, "Fail fast"). Bound: the pose stops at the first
+/// accepted iterate that meets the test, so its contact solves are at most one per line-search
+/// trial of the iterations before it (11 each: α = 1 … 2⁻¹⁰) plus the start.
+#[test]
+fn a_head_driven_to_the_rim_stops_at_the_iterate_that_reaches_it() {
+    let text = format!(
+        "{COARSE}[kinematics]\nelevation_deg = {{ from = 100.0, to = 120.0, step = 10.0 }}\nplane_of_elevation_deg = 0.0\nhand_load_n = 19.6\n[sharing]\nstability = {{ kind = \"none\" }}\n"
+    );
+    let (r, _) = run_abduction_study(&scenario(&text), Default::default()).unwrap();
+    let mut stopped_at_the_rim = 0;
+    for p in &r.poses {
+        println!("{} {}°: {:?}, {} iterations, {} contact solves: {:?}", p.method, p.elevation_deg, p.status, p.record.iterations, p.profile.contact_solves, p.message);
+        if p.record.no_equilibrium {
+            stopped_at_the_rim += 1;
+            assert_eq!(p.status, PoseStatus::BeyondRim);
+            assert!(p.touches_rim && !p.record.restarted, "{}°", p.elevation_deg);
+            let m = p.message.as_deref().unwrap();
+            assert!(m.contains("reached the rim") && m.contains("shear/compression"), "{m}");
+            assert!(p.profile.contact_solves <= 1 + 11 * p.record.iterations, "{}°: {:?}", p.elevation_deg, p.profile);
+        }
+    }
+    assert!(stopped_at_the_rim > 0, "no pose stopped by the iterate check");
+}

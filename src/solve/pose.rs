@@ -62,10 +62,20 @@ pub struct PoseInput<'a> {
     pub stability: StabilityLimit,
     /// Co-contraction assumptions (model parameters): minimum activations and EMG bound factors.
     pub co_contraction: &'a CoContraction,
-    /// The fail-fast rim check ([`rim_check`]): the implant's rim (glenoid axes) and
-    /// the margin past the rim allowed for edge loading (degrees); `None` skips the check (a
+    /// The fail-fast rim check ([`rim_check`], and on every Newton iterate); `None` skips it (a
     /// user mesh, whose rim is not an ellipse on a sphere, or `solver.fail_fast = false`).
-    pub rim_check: Option<(ImplantRim, f64)>,
+    pub rim_check: Option<FailFast>,
+}
+
+/// What the fail-fast checks compare the muscle + load resultant with (docs/MODEL.md §9, Fail fast).
+#[derive(Debug, Clone, Copy)]
+pub struct FailFast {
+    /// The implant's rim (glenoid axes).
+    pub rim: ImplantRim,
+    /// Margin past the rim allowed for edge loading, degrees.
+    pub margin_deg: f64,
+    /// The Hertz patch of the head in the cavity: its half-angle θ_p(|F|) at a joint force |F|.
+    pub patch: HertzPatch,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -307,6 +317,11 @@ pub const DEFAULT_RIM_MARGIN_DEG: f64 = 1.0;
 /// much of the surface) before a retry from the seat for moves of 0.85 mm and more.
 pub const LARGE_STEP_MM: f64 = 0.5;
 
+/// The largest angle a contact patch cut by the rim transmits, as θ_rim − CUT_PATCH_REACH · θ_p(|F|):
+/// measured θ_rim − 0.54 θ_p (docs/MODEL.md §8.3, a fold of the contact map on the 2 kg frontal lift);
+/// 0.5 errs towards letting Newton go on.
+pub const CUT_PATCH_REACH: f64 = 0.5;
+
 /// Fixed-point steps of the rigid seat ([`rigid_seat`]): the resultant's direction changes
 /// by well under a degree after the first step, since it depends weakly on c.
 pub const SEAT_ITERATIONS: usize = 3;
@@ -432,15 +447,32 @@ impl NewtonProblem<3> for PoseProblem<'_, '_> {
     /// (by more than the check's margin) cannot be held by the frictionless cap, whose contact
     /// force lies in the cone of its normals within the rim.
     fn no_equilibrium(&self, at: &PoseEvaluation) -> Option<String> {
-        let (rim, margin_deg) = self.input.rim_check.as_ref()?;
+        let fail_fast = self.input.rim_check.as_ref()?;
         if self.model != ContactModel::Elastic || !at.contact.touches_rim {
             return None;
         }
-        let check = resultant_against_rim(self.input, at.muscle_and_load_resultant_n(), rim, *margin_deg);
-        check.beyond_rim().then(|| {
+        let check = resultant_against_rim(self.input, at.muscle_and_load_resultant_n(), &fail_fast.rim, fail_fast.margin_deg);
+        let reached = "the head's contact reached the rim while muscles + loads point";
+        let angles = format!(
+            "{:.1}° from the glenoid normal (shear/compression {:.2}) at azimuth {:.0}°",
+            check.angle_deg, check.shear_over_compression, check.azimuth_deg
+        );
+        if check.beyond_rim() {
+            return Some(format!(
+                "{reached} {angles}, where the rim allows {:.1}° (+ {:.1}° for edge loading): no equilibrium, the head would dislocate",
+                check.rim_deg, check.margin_deg
+            ));
+        }
+        // The patch cut by the rim (docs/MODEL.md §8.3): a contact patch of half-angle θ_p(|F|)
+        // cut by the rim transmits resultants up to about θ_rim − 0.54 θ_p (measured there), and
+        // no further however the head moves. |F| is the resultant's, which the contact carries at
+        // an equilibrium.
+        let theta_p = fail_fast.patch.half_angle_deg(at.muscle_and_load_resultant_n().norm());
+        let reach_deg = check.rim_deg - CUT_PATCH_REACH * theta_p;
+        (check.angle_deg > reach_deg).then(|| {
             format!(
-                "the head's contact reached the rim while muscles + loads point {:.1}° from the glenoid normal (shear/compression {:.2}) at azimuth {:.0}°, where the rim allows {:.1}° (+ {:.1}° for edge loading): no equilibrium, the head would dislocate",
-                check.angle_deg, check.shear_over_compression, check.azimuth_deg, check.rim_deg, check.margin_deg
+                "{reached} {angles}, beyond the {reach_deg:.1}° a contact patch cut by the rim can transmit (the rim's {:.1}° less half the Hertz patch half-angle θ_p = {theta_p:.1}°, docs/MODEL.md §8.3): no equilibrium near, the head would ride over the rim",
+                check.rim_deg
             )
         })
     }

@@ -39,7 +39,7 @@ use crate::sharing::{HertzPatch, ImplantRim, SharingError, StabilityLimit};
 use crate::solve::newton::Retry;
 use crate::scenario::Predictor;
 use crate::solve::pose::{
-    foundation_predictor, rigid_seat, rim_check, solve_pose, unsolved_record, CoContraction, PoseError, PoseInput, PoseProfile, PoseSharing, LARGE_STEP_MM,
+    foundation_predictor, rigid_seat, rim_check, FailFast, solve_pose, unsolved_record, CoContraction, PoseError, PoseInput, PoseProfile, PoseSharing, LARGE_STEP_MM,
 };
 use crate::solve::{NewtonControl, NewtonRecord, NewtonSettings};
 
@@ -630,7 +630,7 @@ pub fn run_abduction_on(
                 }
             }
             let check = match (&seat, &input.rim_check) {
-                (Some(seat), Some((cap, margin_deg))) => Some(rim_check(&input, seat, cap, *margin_deg)),
+                (Some(seat), Some(f)) => Some(rim_check(&input, seat, &f.rim, f.margin_deg)),
                 _ => None,
             };
             let rim_result = check.map(|c| RimResult { angle_deg: c.angle_deg, rim_deg: c.rim_deg });
@@ -676,7 +676,8 @@ pub fn run_abduction_on(
                         let shear = (g.x * g.x + g.y * g.y).sqrt();
                         let over = joint_force_angle_deg - allowed_angle_deg;
                         format!(
-                            "Newton did not converge in {} iterations ({}); muscles + loads push the head with {:.1} N of shear (AP {:.1}, SI {:.1}) against {:.1} N of compression (shear/compression {:.2}); the joint force lies {:.1}° from the glenoid normal where {} allows {:.1}° in its direction ({}); residual history (N): {:?}",
+                            "Newton {} {} iterations ({}); muscles + loads push the head with {:.1} N of shear (AP {:.1}, SI {:.1}) against {:.1} N of compression (shear/compression {:.2}); the joint force lies {:.1}° from the glenoid normal where {} allows {:.1}° in its direction ({}); residual history (N): {:?}",
+                            if record.no_equilibrium { "stopped after" } else { "did not converge in" },
                             record.iterations,
                             record.stop_reason.as_deref().unwrap_or("no reason recorded"),
                             shear,
@@ -810,7 +811,11 @@ fn pose_input<'a>(
 ) -> PoseInput<'a> {
     let s = &loaded.scenario;
     // The rim check needs the rim as an ellipse on the cavity sphere: generated implants only.
-    let rim = (s.solver.fail_fast && loaded.mesh_path().is_none()).then_some((setup.rim, s.solver.fail_fast_margin_deg));
+    let rim = (s.solver.fail_fast && loaded.mesh_path().is_none()).then(|| FailFast {
+        rim: setup.rim,
+        margin_deg: s.solver.fail_fast_margin_deg,
+        patch: HertzPatch::new(setup.head_radius_mm, s.implant.glenoid_radius_mm, s.material.young_modulus_mpa, s.material.poisson_ratio),
+    });
     PoseInput {
         units: &setup.units,
         pose: &study_pose.pose,
@@ -861,7 +866,7 @@ fn predict_sweep(
             };
             spent.sharing_qps += seat.sharing_qps;
             spent.sharing_s += seat.sharing_s;
-            if input.rim_check.is_some_and(|(rim, margin_deg)| rim_check(&input, &seat, &rim, margin_deg).beyond_rim()) {
+            if input.rim_check.is_some_and(|f| rim_check(&input, &seat, &f.rim, f.margin_deg).beyond_rim()) {
                 per_pose.push(None);
                 continue;
             }
