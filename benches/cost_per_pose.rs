@@ -8,8 +8,9 @@
 //!   0–150° in 10° steps (issue 12's target: at most 3× `default_study`);
 //! - `no_equilibrium`: the default scenario in the frontal plane (plane of elevation 0°) with a 19.6 N
 //!   hand load and no stability limit (`stability = { kind = "none" }`), 0–120° in 10° steps: 22 of
-//!   its 26 poses have no equilibrium (17 stopped at the rigid seat, beyond the rim; 4 where Newton
-//!   stagnates; one infeasible), issue 12 part 4 (a failing pose should cost no more than a converging one);
+//!   its 26 poses have no equilibrium (17 stopped at the rigid seat, beyond the rim; 5 at the first
+//!   Newton iterate whose contact reaches the rim, where Newton used to stagnate or end infeasible
+//!   after 25–93 contact solves), issue 12 part 4 (a failing pose should cost no more than a converging one);
 //! - `infeasible_flexion_2kg`: forward flexion (plane of elevation 90°) with the same hand load and the
 //!   default (implant) limit, 0–120° in 10° steps: 17 of 26 poses infeasible (no muscle forces within
 //!   their bounds hold the arm), found by the sharing QP alone.
