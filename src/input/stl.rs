@@ -57,11 +57,19 @@ pub fn read_stl(path: &Path) -> Result<TriangleSurface, StlError> {
     Ok(TriangleSurface { vertices_mm, triangles })
 }
 
-/// Reads a head mesh, STL or (by its `.obj` extension) OBJ, and checks it
-/// ([`TriangleSurface::head_problem`]).
+/// Whether a path names an OBJ file (by its `.obj` extension, any case).
+pub fn is_obj(path: &Path) -> bool {
+    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"))
+}
+
+/// Reads a surface file: OBJ by its `.obj` extension, STL (ASCII or binary) otherwise; coordinates as written.
+pub fn read_surface(path: &Path) -> Result<TriangleSurface, StlError> {
+    Ok(if is_obj(path) { super::obj::read_obj(path)? } else { read_stl(path)? })
+}
+
+/// Reads a head mesh ([`read_surface`]) and checks it ([`TriangleSurface::head_problem`]).
 pub fn read_head_mesh(path: &Path) -> Result<TriangleSurface, StlError> {
-    let is_obj = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"));
-    let surface = if is_obj { super::obj::read_obj(path)? } else { read_stl(path)? };
+    let surface = read_surface(path)?;
     match surface.head_problem() {
         Some(problem) => Err(StlError::Head { file: path.into(), problem }),
         None => Ok(surface),

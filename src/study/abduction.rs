@@ -450,15 +450,15 @@ fn impingement_geometry(loaded: &LoadedScenario, frame: GlenoidFrame, offset: Ve
     Ok(Some(geometry))
 }
 
-/// A bone surface file by its extension: `.stl` (ASCII or binary) or `.obj` through the head-mesh
-/// readers, anything else as VTK PolyData (`.vtp`); coordinates scaled by `mm_per_unit`.
+/// A bone surface file by its extension: `.stl` (ASCII or binary) or `.obj` through the head mesh's
+/// reader (`input::stl::read_surface`), anything else as VTK PolyData (`.vtp`); coordinates scaled by
+/// `mm_per_unit`.
 fn read_bone_surface(path: &std::path::Path, mm_per_unit: f64) -> Result<TriangleSurface, String> {
-    let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let surface = match extension.as_deref() {
-        Some("stl") => crate::input::stl::read_stl(path).map_err(|e| e.to_string())?,
-        Some("obj") => crate::input::obj::read_obj(path).map_err(|e| e.to_string())?,
-        _ => return TriangleSurface::read_vtp(path, mm_per_unit).map_err(|e| e.to_string()),
-    };
+    let is_stl = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("stl"));
+    if !is_stl && !crate::input::stl::is_obj(path) {
+        return TriangleSurface::read_vtp(path, mm_per_unit).map_err(|e| e.to_string());
+    }
+    let surface = crate::input::stl::read_surface(path).map_err(|e| e.to_string())?;
     Ok(TriangleSurface { vertices_mm: surface.vertices_mm.iter().map(|v| v.map(|x| x * mm_per_unit)).collect(), triangles: surface.triangles })
 }
 
