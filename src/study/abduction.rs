@@ -251,6 +251,9 @@ pub struct AbductionSetup {
     pub co_contraction_emg: CoContraction,
     pub stability: StabilityLimit,
     pub rim: ImplantRim,
+    /// The Hertz patch of the head on the cavity (θ_p(|F|)), for the rim limit's margin and the
+    /// fail-fast rim check.
+    pub patch: HertzPatch,
     /// The head's shape (a mesh's BVH built once here, for the whole study) and the radius of its
     /// equivalent sphere (seat, wrapping, Hertz patch; docs/MODEL.md §16).
     pub head: HeadShape,
@@ -388,6 +391,7 @@ pub fn setup(loaded: &LoadedScenario) -> Result<AbductionSetup, StudyError> {
         co_contraction_emg,
         stability,
         rim,
+        patch,
         head,
         head_radius_mm,
         seated_humerus_to_scapula,
@@ -814,7 +818,7 @@ fn pose_input<'a>(
     let rim = (s.solver.fail_fast && loaded.mesh_path().is_none()).then(|| FailFast {
         rim: setup.rim,
         margin_deg: s.solver.fail_fast_margin_deg,
-        patch: HertzPatch::new(setup.head_radius_mm, s.implant.glenoid_radius_mm, s.material.young_modulus_mpa, s.material.poisson_ratio),
+        patch: setup.patch,
     });
     PoseInput {
         units: &setup.units,
