@@ -39,7 +39,7 @@ fn benches(c: &mut Criterion) {
         b.iter(|| {
             prepared.clear_compliance();
             let read = compliance_cache::read(&out, &prepared);
-            assert!(read.blocks() > 0, "{}", read.describe());
+            assert!(read.tiles() > 0, "{}", read.describe());
             run_abduction_on(&loaded, &checked, &prepared, Default::default()).unwrap()
         })
     });

@@ -270,7 +270,7 @@ fn run_abduction(path: &Path, loaded: &LoadedScenario, out_dir: &Path, quiet: bo
     if let Some(read) = &cache_read {
         // A cache that cannot be written costs the next run time, not this run's results: a warning.
         match glenosim::output::compliance_cache::write(out_dir, &prepared, read) {
-            Ok(Some((file, blocks))) if !quiet => println!("compliance: {blocks} blocks written to {}", file.display()),
+            Ok(Some((file, tiles))) if !quiet => println!("compliance: {tiles} tiles written to {}", file.display()),
             Ok(_) => {}
             Err(e) => eprintln!("warning: cannot write the compliance cache under {}: {e}", out_dir.display()),
         }

@@ -586,13 +586,17 @@ fn how_a_sweep_is_sped_up_changes_no_converged_result_beyond_1e_6_mm() {
     let out = scratch("compliance_cache");
     let first = glenosim::output::compliance_cache::read(&out, &prepared);
     assert!(matches!(first, glenosim::output::compliance_cache::CacheRead::Missing { .. }), "{}", first.describe());
-    let (file, written) = glenosim::output::compliance_cache::write(&out, &prepared, &first).unwrap().expect("blocks were built");
-    assert!(file.starts_with(&out) && written == prepared.compliance.blocks_built());
+    let (file, written) = glenosim::output::compliance_cache::write(&out, &prepared, &first).unwrap().expect("tiles were built");
+    assert!(file.starts_with(&out) && written == prepared.compliance.tiles_built());
     prepared.clear_compliance();
     let read = glenosim::output::compliance_cache::read(&out, &prepared);
-    assert_eq!(read.blocks(), written, "{}", read.describe());
+    assert_eq!(read.tiles(), written, "{}", read.describe());
     let cached = pool(1).install(|| run_abduction_on(&loaded, &checked, &prepared, Default::default()).unwrap());
-    assert_eq!(cached.profile.prebuild_blocks + cached.profile.totals.compliance_blocks, 0, "a rerun on the cache builds nothing");
+    assert_eq!(
+        cached.profile.prebuild_blocks + cached.profile.totals.compliance_blocks + cached.profile.prebuild_tiles + cached.profile.totals.compliance_tiles,
+        0,
+        "a rerun on the cache builds nothing"
+    );
     assert_eq!(largest_centre_difference_mm(&reference.poses, &cached.poses), 0.0, "cached compliance");
     // Nothing new built: the file is not rewritten.
     assert!(glenosim::output::compliance_cache::write(&out, &prepared, &read).unwrap().is_none());

@@ -1,51 +1,58 @@
-//! Compliance of the articular surface, G = S K⁻¹ Sᵀ, built block by block when nodes come
-//! into contact, and shared by every solve on one factorised glenoid: all poses, all
-//! force-sharing methods, all variants of a study that use the same mesh and material.
+//! Compliance of the articular surface, G = S K⁻¹ Sᵀ, built where nodes come into contact,
+//! and shared by every solve on one factorised glenoid: all poses, all force-sharing methods,
+//! all variants of a study that use the same mesh and material.
 //!
-//! The column block of surface node j holds the surface displacements due to unit forces at
-//! j in x, y, z: `column(j)[d·3n + 3i + k] = (Gᵢⱼ)ₖd`, n the number of surface nodes.
+//! Gᵢⱼ (3×3) is the displacement of surface node i per unit force at surface node j. The contact
+//! solve needs it only among nodes that are candidates together, never a whole column over the
+//! surface, so it is computed from partial forward solves (`fe::ForwardSolution`, docs/MODEL.md
+//! §4): Gᵢⱼ = Yᵢᵀ Yⱼ with Y = L⁻¹ P E the forward solve of a node's three unit loads, which lives
+//! on the elimination-tree path of its rows only, and no backward solve.
 //!
-//! # Blocks
+//! # Blocks and tiles
 //! The surface nodes are split once into blocks of at most [`BLOCK_NODES`] neighbouring
-//! nodes (the leaves of a k-d split of their positions). When any node of a block is needed,
-//! the whole block is built by one solve with 3·|block| right-hand sides: a batch reads the
-//! factor once, so it costs far less per column than single solves, and neighbours of a
-//! contact node are the ones that come into contact next. Because a block is always solved
-//! as the same batch, sequentially, a column's value does not depend on which pose, method
-//! or variant asked for it first, nor on the number of threads: results are reproducible
-//! bit for bit across orderings, `--jobs` and shards.
+//! nodes (the leaves of a k-d split of their positions). A block's forward solve is one batch
+//! of 3·|block| unit loads (neighbours share most of their paths, so the batch costs little more
+//! than one node's). The compliance between two blocks a ≤ b is a *tile*, Y_aᵀ Y_b over the
+//! supernodes both reach, held as row-major 3×3 blocks: `tile(a, b)[9(p·|b| + q) + 3k + d] =
+//! (G_{a_p, b_q})ₖd`, and
+//! G_{b_q, a_p} = G_{a_p, b_q}ᵀ is read from the same tile. A tile is built when two of its nodes
+//! first meet in one contact solve, from the two blocks' forward solves (built first if
+//! missing). Each forward solve and each tile is always computed as the same batch, in the same
+//! order, sequentially, so a value of G does not depend on which pose, method or variant asked
+//! for it first, nor on the number of threads: results are reproducible bit for bit across
+//! orderings, `--jobs` and shards.
 //!
 //! # Cache across runs
-//! A store's built blocks can be written to a file and read back by a later run on the same
-//! glenoid ([`ComplianceStore::write_cache`], [`ComplianceStore::read_cache`]): blocks read are set
+//! A store's built tiles can be written to a file and read back by a later run on the same
+//! glenoid ([`ComplianceStore::write_cache`], [`ComplianceStore::read_cache`]): tiles read are set
 //! as they were built, with no solve, so a rerun's results are those of the first run bit for bit. A
 //! file is used only when its key is this store's ([`ComplianceStore::cache_key`]: the factor's
 //! fingerprint, which covers mesh, material and ordering, the surface's nodes and blocks, the file
 //! layout and glenosim's version) and its closing hash matches every word before it; anything else
-//! (another glenoid, another build, a damaged or cut file) is refused whole and the blocks are built.
+//! (another glenoid, another build, a damaged or cut file) is refused whole and the tiles are built.
 //!
 //! # Threads
-//! [`ComplianceStore`] is `Sync`: each block sits in a `OnceLock`, built by the first thread
-//! that needs it while others needing the same block wait; different blocks are built in
-//! parallel. A block's build holds no other lock and starts no parallel work, so no thread can
-//! wait on itself.
+//! [`ComplianceStore`] is `Sync`: each forward solve and each tile sits in a `OnceLock`, built by
+//! the first thread that needs it while others needing the same one wait; different ones are built
+//! in parallel. A build holds no other lock and starts no parallel work, so no thread can wait on
+//! itself.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::OnceLock;
 use std::time::Instant;
 
-use faer::{Mat, Par};
+use faer::Mat;
 use nalgebra::Matrix3;
 use rayon::prelude::*;
 
 use std::io::{self, Read, Write};
 
 use super::ArticularSurface;
-use crate::fe::{hash_words, ElasticBody};
+use crate::fe::{hash_words, ElasticBody, ForwardSolution};
 
-/// The first eight bytes of a compliance cache file, and the version of its layout (in the key).
-const CACHE_MAGIC: &[u8; 8] = b"GLNSCMP\x01";
-const CACHE_FORMAT: u64 = 1;
+/// First bytes of a compliance cache file, and the layout's version (2: tiles of G).
+const CACHE_MAGIC: &[u8; 8] = b"GLNSCMP\x02";
+const CACHE_FORMAT: u64 = 2;
 
 /// Why a cache file was not used.
 #[derive(Debug, thiserror::Error)]
@@ -60,27 +67,29 @@ pub enum CacheError {
     Io(#[from] io::Error),
 }
 
-/// Largest number of surface nodes in a block (3× as many right-hand sides per solve).
+/// Surface nodes per block (one forward batch of 3 × this many unit loads).
 pub const BLOCK_NODES: usize = 32;
 
-/// The compliance columns built so far on one factorised glenoid.
+/// Forward solves and tiles of G built so far on one factorised glenoid, shared by every
+/// solve on it (see the module docs).
 pub struct ComplianceStore {
     n_surface: usize,
     /// Surface nodes of each block.
     blocks: Vec<Vec<usize>>,
-    /// (block, position in the block) of each surface node.
+    /// (block, position in block) of each surface node.
     slot_of_node: Vec<(usize, usize)>,
-    /// Per block, once built: the column blocks of its nodes one after the other.
-    columns: Vec<OnceLock<Box<[f64]>>>,
-    /// Solves with the factor done for this store (3 per node of every block built).
+    /// Each block's forward solve, once built.
+    forwards: Vec<OnceLock<ForwardSolution>>,
+    /// Tile (a, b), a ≤ b, at `a · n_blocks + b`, once built (layout in the module docs).
+    tiles: Vec<OnceLock<Box<[f64]>>>,
+    /// Unit loads forward-solved, over every user of the store.
     solves: AtomicUsize,
-    /// Per surface node: its column was read by a contact solve (what the formulation needed, against
-    /// what the blocks built: `nodes_read` and `nodes_built`).
+    /// Surface nodes whose G some contact solve has read (what a first run needed).
     read: Vec<AtomicBool>,
 }
 
 impl ComplianceStore {
-    /// An empty store for `surface`, its nodes split into blocks.
+    /// An empty store for a surface, its blocks laid out.
     pub fn new(surface: &ArticularSurface) -> Self {
         let n = surface.len();
         let mut blocks = Vec::new();
@@ -92,18 +101,24 @@ impl ComplianceStore {
                 slot_of_node[j] = (b, p);
             }
         }
-        let columns = (0..blocks.len()).map(|_| OnceLock::new()).collect();
+        let forwards = (0..blocks.len()).map(|_| OnceLock::new()).collect();
+        let tiles = (0..blocks.len() * blocks.len()).map(|_| OnceLock::new()).collect();
         let read = (0..n).map(|_| AtomicBool::new(false)).collect();
-        Self { n_surface: n, blocks, slot_of_node, columns, solves: AtomicUsize::new(0), read }
+        Self { n_surface: n, blocks, slot_of_node, forwards, tiles, solves: AtomicUsize::new(0), read }
     }
 
-    /// Blocks built so far (or read from a cache file).
+    /// Blocks whose forward solve has been built.
     pub fn blocks_built(&self) -> usize {
-        self.columns.iter().filter(|c| c.get().is_some()).count()
+        self.forwards.iter().filter(|f| f.get().is_some()).count()
     }
 
-    /// The key of this store's columns on `body` in a cache file: a hash of the factor's fingerprint
-    /// ([`ElasticBody::fingerprint`]), the surface's mesh nodes, the blocks, the file layout and
+    /// Tiles of G built (or read from a cache).
+    pub fn tiles_built(&self) -> usize {
+        self.tiles.iter().filter(|t| t.get().is_some()).count()
+    }
+
+    /// The key a cache file of this store must carry: a hash of the factor's fingerprint (mesh,
+    /// material, ordering: every value of L), the surface's nodes, the blocks, the file layout and
     /// glenosim's version.
     pub fn cache_key(&self, body: &ElasticBody, surface: &ArticularSurface) -> u64 {
         let version = env!("CARGO_PKG_VERSION").bytes().map(u64::from);
@@ -112,20 +127,20 @@ impl ComplianceStore {
         hash_words(head.into_iter().chain(version).chain(surface.mesh_nodes.iter().map(|&g| g as u64)).chain(blocks))
     }
 
-    /// The words of a cache file after its magic: key, surface nodes, blocks, number of blocks
-    /// stored, then each built block's index and its columns (f64 bits).
+    /// The words of a cache file after its magic: key, surface size, block count, tile count,
+    /// then each built tile's index and values (bits of f64).
     fn cache_words(&self, key: u64) -> impl Iterator<Item = u64> + '_ {
-        let built: Vec<usize> = (0..self.blocks.len()).filter(|&b| self.columns[b].get().is_some()).collect();
+        let built: Vec<usize> = (0..self.tiles.len()).filter(|&t| self.tiles[t].get().is_some()).collect();
         let head = [key, self.n_surface as u64, self.blocks.len() as u64, built.len() as u64];
-        let body = built.into_iter().flat_map(move |b| {
-            let columns = self.columns[b].get().map(|c| &c[..]).unwrap_or(&[]);
-            std::iter::once(b as u64).chain(columns.iter().map(|v| v.to_bits()))
+        let body = built.into_iter().flat_map(move |t| {
+            let values = self.tiles[t].get().map(|c| &c[..]).unwrap_or(&[]);
+            std::iter::once(t as u64).chain(values.iter().map(|v| v.to_bits()))
         });
         head.into_iter().chain(body)
     }
 
-    /// Writes every built block to `out` (little-endian words after [`CACHE_MAGIC`], closed by
-    /// [`hash_words`] of them all); returns the blocks written.
+    /// Writes the built tiles: magic, the words of [`Self::cache_words`], and a closing hash of
+    /// those words. Returns the number of tiles written.
     pub fn write_cache(&self, key: u64, out: &mut impl Write) -> io::Result<usize> {
         out.write_all(CACHE_MAGIC)?;
         let mut buffer = Vec::with_capacity(1 << 16);
@@ -138,12 +153,12 @@ impl ComplianceStore {
         }
         buffer.extend_from_slice(&hash_words(self.cache_words(key)).to_le_bytes());
         out.write_all(&buffer)?;
-        Ok(self.blocks_built())
+        Ok(self.tiles_built())
     }
 
-    /// Reads a file written by [`Self::write_cache`] for the same `key`: every block in it that is
-    /// not built yet is set as read, with no solve. Nothing is set unless the whole file is sound
-    /// (magic, key, sizes, closing hash). Returns the blocks set.
+    /// Sets the tiles a cache file holds, if the file is this store's (its key) and whole (its
+    /// closing hash); otherwise sets nothing and says why. Tiles already built are kept (they are
+    /// the same bits). Returns the number of tiles set.
     pub fn read_cache(&self, key: u64, input: &mut impl Read) -> Result<usize, CacheError> {
         let mut bytes = Vec::new();
         input.read_to_end(&mut bytes)?;
@@ -165,65 +180,100 @@ impl ComplianceStore {
         if data[1] != self.n_surface as u64 || data[2] != self.blocks.len() as u64 {
             return Err(CacheError::Damaged("its surface or blocks differ from this glenoid's".into()));
         }
-        let len = 9 * self.n_surface;
-        let mut blocks = Vec::new();
+        let nb = self.blocks.len();
+        let mut tiles = Vec::new();
         let mut at = 4;
         for _ in 0..data[3] {
-            let b = *data.get(at).ok_or_else(|| CacheError::Damaged("fewer blocks than it says".into()))? as usize;
-            let size = self.blocks.get(b).map(|nodes| nodes.len() * len).ok_or_else(|| CacheError::Damaged(format!("block {b} out of range")))?;
-            let columns = data.get(at + 1..at + 1 + size).ok_or_else(|| CacheError::Damaged(format!("block {b} cut short")))?;
-            blocks.push((b, columns.iter().map(|&w| f64::from_bits(w)).collect::<Box<[f64]>>()));
+            let t = *data.get(at).ok_or_else(|| CacheError::Damaged("fewer tiles than it says".into()))? as usize;
+            let (a, b) = (t / nb.max(1), t % nb.max(1));
+            if t >= nb * nb || a > b {
+                return Err(CacheError::Damaged(format!("tile {t} out of range")));
+            }
+            let size = 9 * self.blocks[a].len() * self.blocks[b].len();
+            let values = data.get(at + 1..at + 1 + size).ok_or_else(|| CacheError::Damaged(format!("tile {t} cut short")))?;
+            tiles.push((t, values.iter().map(|&w| f64::from_bits(w)).collect::<Box<[f64]>>()));
             at += 1 + size;
         }
         if at != data.len() {
-            return Err(CacheError::Damaged("words left after its last block".into()));
+            return Err(CacheError::Damaged("words left after its last tile".into()));
         }
-        Ok(blocks.into_iter().filter_map(|(b, columns)| self.columns[b].set(columns).ok()).count())
+        Ok(tiles.into_iter().filter_map(|(t, values)| self.tiles[t].set(values).ok()).count())
     }
 
-    /// Surface nodes whose compliance columns are built (every node of every built block).
+    /// Surface nodes whose block has a forward solve.
     pub fn nodes_built(&self) -> usize {
-        self.columns.iter().zip(&self.blocks).filter(|(c, _)| c.get().is_some()).map(|(_, b)| b.len()).sum()
+        self.forwards.iter().zip(&self.blocks).filter(|(f, _)| f.get().is_some()).map(|(_, b)| b.len()).sum()
     }
 
-    /// Surface nodes whose columns some contact solve has read: the part of `nodes_built` the
-    /// contact problems needed.
+    /// Surface nodes whose G some contact solve has read.
     pub fn nodes_read(&self) -> usize {
         self.read.iter().filter(|r| r.load(Ordering::Relaxed)).count()
     }
 
-    /// Number of blocks the surface is split into.
     pub fn n_blocks(&self) -> usize {
         self.blocks.len()
     }
 
-    /// Solves with the factor done so far for this store, by every user.
+    /// Unit loads forward-solved so far, over every user of the store.
     pub fn solves(&self) -> usize {
         self.solves.load(Ordering::Relaxed)
     }
 
-    /// The column block of surface node j, if built.
-    pub fn column(&self, j: usize) -> Option<&[f64]> {
-        let (b, p) = self.slot_of_node[j];
-        let len = 9 * self.n_surface;
-        self.columns[b].get().map(|c| &c[p * len..(p + 1) * len])
+    fn tile_index(&self, a: usize, b: usize) -> usize {
+        a.min(b) * self.blocks.len() + a.max(b)
     }
 
-    /// Builds block `b` if no thread has; returns the solves done here (0 if it was built).
-    fn build(&self, body: &ElasticBody, surface: &ArticularSurface, b: usize) -> usize {
+    fn tile(&self, a: usize, b: usize) -> Option<&[f64]> {
+        self.tiles[self.tile_index(a, b)].get().map(|t| &t[..])
+    }
+
+    /// Block b's forward solve: unit loads in x, y, z at each of its nodes, in that order
+    /// (column 3p + d). Returns the unit loads solved here (0 if another caller built it).
+    fn build_forward(&self, body: &ElasticBody, surface: &ArticularSurface, b: usize) -> usize {
         let mut solved_here = 0;
-        self.columns[b].get_or_init(|| {
-            let nodes = &self.blocks[b];
-            solved_here = 3 * nodes.len();
-            solve_block(body, surface, nodes)
+        self.forwards[b].get_or_init(|| {
+            let dofs: Vec<usize> = self.blocks[b]
+                .iter()
+                .flat_map(|&j| {
+                    let dof = body.free_dof(surface.mesh_nodes[j]).expect("articular nodes are free (the back face alone is fixed)");
+                    [dof, dof + 1, dof + 2]
+                })
+                .collect();
+            solved_here = dofs.len();
+            body.forward_unit_solves(&dofs)
         });
         self.solves.fetch_add(solved_here, Ordering::Relaxed);
         solved_here
     }
+
+    /// Tile (a, b), a ≤ b: Y_aᵀ Y_b from the two forward solves, which must exist. Returns
+    /// whether it was built here.
+    fn build_tile(&self, a: usize, b: usize) -> bool {
+        let mut built_here = false;
+        self.tiles[self.tile_index(a, b)].get_or_init(|| {
+            built_here = true;
+            let ya = self.forwards[a].get().expect("forward solve built before its tiles");
+            let yb = self.forwards[b].get().expect("forward solve built before its tiles");
+            let g = ya.compliance_with(yb);
+            let (na, nb) = (self.blocks[a].len(), self.blocks[b].len());
+            let mut tile = vec![0.0; 9 * na * nb].into_boxed_slice();
+            for p in 0..na {
+                for q in 0..nb {
+                    for k in 0..3 {
+                        for d in 0..3 {
+                            tile[9 * (p * nb + q) + 3 * k + d] = g[(3 * p + k, 3 * q + d)];
+                        }
+                    }
+                }
+            }
+            tile
+        });
+        built_here
+    }
 }
 
-/// Recursive median split along the widest coordinate until a set has at most
-/// `BLOCK_NODES` nodes (ties broken by node number: deterministic).
+/// Splits `nodes` in two at the median of their widest coordinate until each part holds at most
+/// [`BLOCK_NODES`] (a k-d split: each block is a compact patch of neighbours). Deterministic.
 fn split_into_blocks(mut nodes: Vec<usize>, points: &[[f64; 3]], out: &mut Vec<Vec<usize>>) {
     if nodes.len() <= BLOCK_NODES {
         if !nodes.is_empty() {
@@ -242,98 +292,161 @@ fn split_into_blocks(mut nodes: Vec<usize>, points: &[[f64; 3]], out: &mut Vec<V
     split_into_blocks(upper, points, out);
 }
 
-/// Three solves per node of the block with the factorised K (one batch, on this thread):
-/// unit forces at each node in x, y, z; the surface part of each solution is kept.
-fn solve_block(body: &ElasticBody, surface: &ArticularSurface, nodes: &[usize]) -> Box<[f64]> {
-    let n_surf = surface.len();
-    let mut rhs = Mat::<f64>::zeros(body.stats.free_dofs, 3 * nodes.len());
-    for (c, &j) in nodes.iter().enumerate() {
-        if let Some(dof) = body.free_dof(surface.mesh_nodes[j]) {
-            for d in 0..3 {
-                rhs[(dof + d, 3 * c + d)] = 1.0;
-            }
-        }
-    }
-    body.solve_in_place_with(&mut rhs, Par::Seq);
-    let len = 9 * n_surf;
-    let mut out = vec![0.0; len * nodes.len()].into_boxed_slice();
-    for c in 0..nodes.len() {
-        let block = &mut out[c * len..(c + 1) * len];
-        for d in 0..3 {
-            for (i, &g) in surface.mesh_nodes.iter().enumerate() {
-                if let Some(dof) = body.free_dof(g) {
-                    for k in 0..3 {
-                        block[d * 3 * n_surf + 3 * i + k] = rhs[(dof + k, 3 * c + d)];
-                    }
-                }
-            }
-        }
-    }
-    out
-}
-
-/// One user's view of the compliance: the glenoid, its surface, the shared store, and what
-/// this user has spent building columns (for its timings).
+/// One solver's view of the shared store: it builds what it needs, counts its own work and time.
 pub struct SurfaceCompliance<'a> {
     body: &'a ElasticBody,
     pub(crate) surface: &'a ArticularSurface,
     store: &'a ComplianceStore,
-    /// Solves with the factorised stiffness done by this user (3 per surface node built).
+    /// Unit loads forward-solved by this view.
     pub solves: usize,
-    /// Blocks of up to [`BLOCK_NODES`] surface nodes this user built (one batch solve each).
+    /// Forward solves (blocks) built by this view.
     pub blocks_built: usize,
-    /// Wall time this user spent building (or waiting for) columns, s.
+    /// Tiles built by this view.
+    pub tiles_built: usize,
+    /// Seconds this view spent building forward solves and tiles, and each part of it.
     pub solve_s: f64,
+    pub forward_s: f64,
+    pub tile_s: f64,
 }
 
 impl<'a> SurfaceCompliance<'a> {
-    /// `store` must have been made for `surface`, and used only with `body`.
     pub fn new(body: &'a ElasticBody, surface: &'a ArticularSurface, store: &'a ComplianceStore) -> Self {
         debug_assert_eq!(store.n_surface, surface.len());
-        Self { body, surface, store, solves: 0, blocks_built: 0, solve_s: 0.0 }
+        Self { body, surface, store, solves: 0, blocks_built: 0, tiles_built: 0, solve_s: 0.0, forward_s: 0.0, tile_s: 0.0 }
     }
 
     pub fn surface(&self) -> &'a ArticularSurface {
         self.surface
     }
 
-    /// Makes sure the compliance columns of the given surface nodes exist: the blocks
-    /// holding them are built, in parallel when several are missing.
+    /// Makes sure Gᵢⱼ exists for every pair of the given surface nodes ([`Self::ensure_between`]).
     pub fn ensure(&mut self, nodes: &[usize]) {
-        let mut missing: Vec<usize> =
-            nodes.iter().filter(|&&j| self.store.column(j).is_none()).map(|&j| self.store.slot_of_node[j].0).collect();
-        if missing.is_empty() {
+        self.ensure_between(nodes, nodes);
+    }
+
+    /// Makes sure Gᵢⱼ exists for every i in `rows` and j in `cols`: the tiles between their
+    /// blocks, and first the forward solves those tiles need, each set built in parallel.
+    pub fn ensure_between(&mut self, rows: &[usize], cols: &[usize]) {
+        let blocks_of = |nodes: &[usize]| {
+            let mut b: Vec<usize> = nodes.iter().map(|&j| self.store.slot_of_node[j].0).collect();
+            b.sort_unstable();
+            b.dedup();
+            b
+        };
+        let (row_blocks, col_blocks) = (blocks_of(rows), blocks_of(cols));
+        let mut pairs: Vec<(usize, usize)> =
+            row_blocks.iter().flat_map(|&a| col_blocks.iter().map(move |&b| (a.min(b), a.max(b)))).collect();
+        self.build_pairs(&mut pairs);
+    }
+
+    /// Makes sure Gᵢⱼ exists for every pair of nodes within each group (one group per
+    /// predicted contact patch, say), all groups' missing work built in one parallel pass.
+    pub fn ensure_groups(&mut self, groups: &[Vec<usize>]) {
+        let mut pairs = Vec::new();
+        for nodes in groups {
+            let mut b: Vec<usize> = nodes.iter().map(|&j| self.store.slot_of_node[j].0).collect();
+            b.sort_unstable();
+            b.dedup();
+            for (k, &a) in b.iter().enumerate() {
+                pairs.extend(b[k..].iter().map(|&c| (a, c)));
+            }
+        }
+        self.build_pairs(&mut pairs);
+    }
+
+    /// Builds the missing tiles among `pairs` (a ≤ b), after the forward solves they need.
+    fn build_pairs(&mut self, pairs: &mut Vec<(usize, usize)>) {
+        let store = self.store;
+        pairs.retain(|&(a, b)| store.tile(a, b).is_none());
+        if pairs.is_empty() {
             return;
         }
-        missing.sort_unstable();
-        missing.dedup();
+        pairs.sort_unstable();
+        pairs.dedup();
         let t0 = Instant::now();
-        let (body, surface, store) = (self.body, self.surface, self.store);
-        let solved: Vec<usize> = missing.par_iter().with_max_len(1).map(|&b| store.build(body, surface, b)).collect();
+        let mut need: Vec<usize> = pairs.iter().flat_map(|&(a, b)| [a, b]).filter(|&b| store.forwards[b].get().is_none()).collect();
+        need.sort_unstable();
+        need.dedup();
+        let (body, surface) = (self.body, self.surface);
+        let solved: Vec<usize> = need.par_iter().with_max_len(1).map(|&b| store.build_forward(body, surface, b)).collect();
         self.solves += solved.iter().sum::<usize>();
         self.blocks_built += solved.iter().filter(|&&s| s > 0).count();
+        let forward_s = t0.elapsed().as_secs_f64();
+        self.forward_s += forward_s;
+        self.tiles_built += pairs.par_iter().with_max_len(1).filter(|&&(a, b)| store.build_tile(a, b)).count();
         self.solve_s += t0.elapsed().as_secs_f64();
+        self.tile_s += t0.elapsed().as_secs_f64() - forward_s;
     }
 
-    pub fn has_column(&self, j: usize) -> bool {
-        self.store.column(j).is_some()
-    }
-
-    /// The column block of surface node j (layout in the module doc). Panics if it was not
-    /// ensured (an internal error).
-    pub fn column(&self, j: usize) -> &'a [f64] {
-        if !self.store.read[j].load(Ordering::Relaxed) {
-            self.store.read[j].store(true, Ordering::Relaxed);
+    /// Notes that a contact solve reads the compliance of `nodes` (the count `nodes_read` reports).
+    pub fn mark_read(&self, nodes: &[usize]) {
+        for &j in nodes {
+            if !self.store.read[j].load(Ordering::Relaxed) {
+                self.store.read[j].store(true, Ordering::Relaxed);
+            }
         }
-        self.store.column(j).expect("compliance column ensured before use")
+    }
+
+    /// Whether every Gᵢⱼ among `rows` × `cols` is already built.
+    pub fn has_between(&self, rows: &[usize], cols: &[usize]) -> bool {
+        let blocks_of = |nodes: &[usize]| {
+            let mut b: Vec<usize> = nodes.iter().map(|&j| self.store.slot_of_node[j].0).collect();
+            b.sort_unstable();
+            b.dedup();
+            b
+        };
+        let (row_blocks, col_blocks) = (blocks_of(rows), blocks_of(cols));
+        row_blocks.iter().all(|&a| col_blocks.iter().all(|&b| self.store.tile(a, b).is_some()))
     }
 
     /// Gᵢⱼ: displacement of surface node i (mm) per unit force (N) at surface node j.
-    /// Panics if the column of j was not ensured (an internal error).
+    /// Panics if the pair was not ensured (an internal error).
     pub fn block(&self, i: usize, j: usize) -> Matrix3<f64> {
-        let col = self.column(j);
-        let n3 = 3 * self.surface.len();
-        Matrix3::from_fn(|k, d| col[d * n3 + 3 * i + k])
+        let ((a, p), (b, q)) = (self.store.slot_of_node[i], self.store.slot_of_node[j]);
+        let tile = self.store.tile(a, b).expect("compliance ensured before use");
+        Matrix3::from_column_slice(&tile_block(tile, &self.store.blocks, (a, p), (b, q)))
+    }
+
+    /// The 3|rows| × 3|cols| matrix of G among `rows` × `cols`: entry (3r + k, 3s + d) is
+    /// (G_{rows[r], cols[s]})ₖd. Panics if a pair was not ensured (an internal error).
+    pub fn gather(&self, rows: &[usize], cols: &[usize]) -> Mat<f64> {
+        let store = self.store;
+        // The rows grouped by block, so that each (row block, column) pair looks its tile up once.
+        let mut by_block: Vec<(usize, usize, usize)> =
+            rows.iter().enumerate().map(|(r, &i)| (store.slot_of_node[i].0, store.slot_of_node[i].1, r)).collect();
+        by_block.sort_unstable();
+        let groups: Vec<&[(usize, usize, usize)]> = by_block.chunk_by(|x, y| x.0 == y.0).collect();
+        let n_rows = 3 * rows.len();
+        let mut out = vec![0.0; n_rows * 3 * cols.len()];
+        for (s, &j) in cols.iter().enumerate() {
+            let (b, q) = store.slot_of_node[j];
+            let column = &mut out[3 * s * n_rows..3 * (s + 1) * n_rows];
+            for group in &groups {
+                let a = group[0].0;
+                let tile = store.tile(a, b).expect("compliance ensured before use");
+                for &(_, p, r) in group.iter() {
+                    let g = tile_block(tile, &store.blocks, (a, p), (b, q));
+                    for d in 0..3 {
+                        column[d * n_rows + 3 * r..d * n_rows + 3 * r + 3].copy_from_slice(&[g[3 * d], g[3 * d + 1], g[3 * d + 2]]);
+                    }
+                }
+            }
+        }
+        faer::MatRef::from_column_major_slice(&out, n_rows, 3 * cols.len()).to_owned()
+    }
+}
+
+/// G between node p of block a and node q of block b, column-major ((k, d) at 3d + k), from the
+/// tile of the two blocks: its 3×3 block (p, q) when a ≤ b, else the transpose of block (q, p) of
+/// tile (b, a). Tiles hold row-major 3×3 blocks, block (p, q) at 9(p·|b| + q).
+fn tile_block(tile: &[f64], blocks: &[Vec<usize>], (a, p): (usize, usize), (b, q): (usize, usize)) -> [f64; 9] {
+    if a <= b {
+        let at = 9 * (p * blocks[b].len() + q);
+        let t = &tile[at..at + 9];
+        [t[0], t[3], t[6], t[1], t[4], t[7], t[2], t[5], t[8]]
+    } else {
+        let at = 9 * (q * blocks[a].len() + p);
+        tile[at..at + 9].try_into().expect("nine values")
     }
 }
 
@@ -343,10 +456,18 @@ mod tests {
     use crate::fe::tests::box_mesh;
     use crate::fe::Material;
 
+    const MATERIAL: Material = Material { young_modulus_mpa: 500.0, poisson_ratio: 0.4 };
+
+    /// A surface node in each of three blocks: two distinct blocks a < b and the first node's own.
+    fn nodes_in_two_blocks(store: &ComplianceStore) -> (usize, usize, usize) {
+        let (first, last) = (&store.blocks[0], &store.blocks[store.blocks.len() - 1]);
+        (first[0], first[first.len() - 1], last[0])
+    }
+
     #[test]
-    fn blocks_cover_every_surface_node_once_and_columns_match_single_solves() {
+    fn tiles_give_the_compliance_of_direct_solves_in_every_orientation() {
         let mesh = box_mesh([12, 12, 4], [6.0, 6.0, 2.0]);
-        let body = ElasticBody::new(&mesh, &Material { young_modulus_mpa: 500.0, poisson_ratio: 0.4 }).unwrap();
+        let body = ElasticBody::new(&mesh, &MATERIAL).unwrap();
         let surface = ArticularSurface::new(&mesh);
         let store = ComplianceStore::new(&surface);
         let mut seen = vec![0; surface.len()];
@@ -357,72 +478,107 @@ mod tests {
             }
         }
         assert!(seen.iter().all(|&s| s == 1), "every node in exactly one block");
+        let (i, i2, j) = nodes_in_two_blocks(&store);
         let mut compliance = SurfaceCompliance::new(&body, &surface, &store);
-        let j = surface.len() / 2;
-        compliance.ensure(&[j]);
-        let (b, _) = store.slot_of_node[j];
-        assert_eq!(compliance.solves, 3 * store.blocks[b].len());
-        // Against a direct solve for a unit x-force at node j (the batch changes nothing
-        // but the summation order: agreement to round-off of K⁻¹).
-        let u = body.displacements_mm(&[(surface.mesh_nodes[j], [1.0, 0.0, 0.0])]);
-        for (i, &g) in surface.mesh_nodes.iter().enumerate() {
-            let gij = compliance.block(i, j);
-            for k in 0..3 {
-                assert!((gij[(k, 0)] - u[g][k]).abs() < 1e-12 * gij.norm().max(1e-3), "G[{i},{j}]");
+        compliance.ensure(&[i, j]);
+        let (a, b) = (store.slot_of_node[i].0, store.slot_of_node[j].0);
+        assert_eq!(compliance.solves, 3 * (store.blocks[a].len() + store.blocks[b].len()), "one forward batch per block");
+        assert_eq!(compliance.tiles_built, 3, "tiles (a, a), (a, b), (b, b)");
+        // Against full solves (forward and backward) for unit forces at the loaded node: the two
+        // routes differ only in summation order, so they agree to round-off of K⁻¹.
+        for (row, col) in [(i, j), (j, i), (i, i2), (i2, i), (j, j)] {
+            let g = compliance.block(row, col);
+            for d in 0..3 {
+                let mut unit = [0.0; 3];
+                unit[d] = 1.0;
+                let u = body.displacements_mm(&[(surface.mesh_nodes[col], unit)]);
+                for k in 0..3 {
+                    let exact = u[surface.mesh_nodes[row]][k];
+                    assert!((g[(k, d)] - exact).abs() < 1e-12 * g.norm().max(1e-3), "G[{row},{col}]({k},{d}) {} vs {exact}", g[(k, d)]);
+                }
+            }
+        }
+        // gather lays the same blocks out as one matrix.
+        let (rows, cols) = ([j, i, i2], [i2, j]);
+        let m = compliance.gather(&rows, &cols);
+        for (r, &row) in rows.iter().enumerate() {
+            for (c, &col) in cols.iter().enumerate() {
+                let g = compliance.block(row, col);
+                for k in 0..3 {
+                    for d in 0..3 {
+                        assert_eq!(m[(3 * r + k, 3 * c + d)].to_bits(), g[(k, d)].to_bits());
+                    }
+                }
             }
         }
         // A second user of the same store builds nothing.
         let mut other = SurfaceCompliance::new(&body, &surface, &store);
-        other.ensure(&[j]);
-        assert_eq!(other.solves, 0);
+        other.ensure(&[j, i]);
+        assert_eq!((other.solves, other.tiles_built), (0, 0));
     }
 
     #[test]
-    fn a_cache_file_gives_back_the_same_columns_and_is_refused_whole_for_another_glenoid_or_when_damaged() {
-        let material = Material { young_modulus_mpa: 500.0, poisson_ratio: 0.4 };
+    fn the_compliance_does_not_depend_on_the_order_it_was_asked_for() {
         let mesh = box_mesh([12, 12, 4], [6.0, 6.0, 2.0]);
-        let body = ElasticBody::new(&mesh, &material).unwrap();
+        let body = ElasticBody::new(&mesh, &MATERIAL).unwrap();
+        let surface = ArticularSurface::new(&mesh);
+        let (one, two) = (ComplianceStore::new(&surface), ComplianceStore::new(&surface));
+        let (i, _, j) = nodes_in_two_blocks(&one);
+        let middle = surface.len() / 2;
+        let mut first = SurfaceCompliance::new(&body, &surface, &one);
+        first.ensure(&[i, j]);
+        first.ensure(&[middle, j]);
+        let mut second = SurfaceCompliance::new(&body, &surface, &two);
+        second.ensure_groups(&[vec![middle, j, i]]);
+        for (row, col) in [(i, j), (j, i), (middle, j), (j, middle), (i, i)] {
+            let (g1, g2) = (first.block(row, col), second.block(row, col));
+            assert!(g1.iter().zip(g2.iter()).all(|(x, y)| x.to_bits() == y.to_bits()), "G[{row},{col}] differs");
+        }
+    }
+
+    #[test]
+    fn a_cache_file_gives_back_the_same_tiles_and_is_refused_whole_for_another_glenoid_or_when_damaged() {
+        let mesh = box_mesh([12, 12, 4], [6.0, 6.0, 2.0]);
+        let body = ElasticBody::new(&mesh, &MATERIAL).unwrap();
         let surface = ArticularSurface::new(&mesh);
         let store = ComplianceStore::new(&surface);
         let nodes = [0, surface.len() / 2, surface.len() - 1];
         SurfaceCompliance::new(&body, &surface, &store).ensure(&nodes);
         let key = store.cache_key(&body, &surface);
         let mut file = Vec::new();
-        assert_eq!(store.write_cache(key, &mut file).unwrap(), store.blocks_built());
+        assert_eq!(store.write_cache(key, &mut file).unwrap(), store.tiles_built());
 
-        // Read back into a fresh store: the same blocks, every column bit for bit, and no solve.
+        // Read back into a fresh store: the same tiles bit for bit, and nothing to build.
         let fresh = ComplianceStore::new(&surface);
-        assert_eq!(fresh.read_cache(key, &mut &file[..]).unwrap(), store.blocks_built());
-        assert_eq!(fresh.solves(), 0);
-        for j in 0..surface.len() {
-            match (store.column(j), fresh.column(j)) {
-                (Some(a), Some(b)) => assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()), "node {j}"),
+        assert_eq!(fresh.read_cache(key, &mut &file[..]).unwrap(), store.tiles_built());
+        for t in 0..store.tiles.len() {
+            match (store.tiles[t].get(), fresh.tiles[t].get()) {
+                (Some(a), Some(b)) => assert!(a.iter().zip(b.iter()).all(|(x, y)| x.to_bits() == y.to_bits()), "tile {t}"),
                 (None, None) => {}
-                _ => panic!("node {j}: built in one store only"),
+                _ => panic!("tile {t}: built in one store only"),
             }
         }
+        let mut rerun = SurfaceCompliance::new(&body, &surface, &fresh);
+        rerun.ensure(&nodes);
+        assert_eq!((rerun.solves, rerun.tiles_built, fresh.solves()), (0, 0, 0), "a rerun on the cache solves nothing");
 
         // Another material: another factor, another key; the file is refused and nothing is set.
-        let softer = ElasticBody::new(&mesh, &Material { young_modulus_mpa: 400.0, ..material }).unwrap();
+        let softer = ElasticBody::new(&mesh, &Material { young_modulus_mpa: 400.0, ..MATERIAL }).unwrap();
         let other = ComplianceStore::new(&surface);
         let other_key = other.cache_key(&softer, &surface);
         assert_ne!(other_key, key);
         assert!(matches!(other.read_cache(other_key, &mut &file[..]), Err(CacheError::OtherKey { .. })));
-        assert_eq!(other.blocks_built(), 0);
+        assert_eq!(other.tiles_built(), 0);
 
-        // One bit flipped in a column, or the file cut short: refused whole.
+        // One bit flipped in a tile, or the file cut short: refused whole.
         let mut damaged = file.clone();
         let at = damaged.len() / 2;
         damaged[at] ^= 1;
-        assert!(matches!(fresh_store(&surface).read_cache(key, &mut &damaged[..]), Err(CacheError::Damaged(_))));
+        assert!(matches!(ComplianceStore::new(&surface).read_cache(key, &mut &damaged[..]), Err(CacheError::Damaged(_))));
         let cut = &file[..file.len() - 16];
-        let store_cut = fresh_store(&surface);
+        let store_cut = ComplianceStore::new(&surface);
         assert!(matches!(store_cut.read_cache(key, &mut &cut[..]), Err(CacheError::Damaged(_))));
-        assert_eq!(store_cut.blocks_built(), 0);
-        assert!(matches!(fresh_store(&surface).read_cache(key, &mut &b"not a cache"[..]), Err(CacheError::NotACache)));
-    }
-
-    fn fresh_store(surface: &ArticularSurface) -> ComplianceStore {
-        ComplianceStore::new(surface)
+        assert_eq!(store_cut.tiles_built(), 0);
+        assert!(matches!(ComplianceStore::new(&surface).read_cache(key, &mut &b"not a cache"[..]), Err(CacheError::NotACache)));
     }
 }

@@ -149,7 +149,7 @@ pub struct ContactSettings {
 
 impl Default for ContactSettings {
     fn default() -> Self {
-        Self { candidate_margin_mm: 0.5, gap_tolerance_mm: 1e-10 }
+        Self { candidate_margin_mm: 0.1, gap_tolerance_mm: 1e-10 }
     }
 }
 
@@ -281,12 +281,12 @@ pub fn solve_contact_on(
         let cands = Candidates::find_on(compliance.surface, head_centre_mm, head, margin_mm);
         let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()] };
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
-        let geometry = Geometry::General { head, centre: head_centre_mm };
-        let state = assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head.shape.equivalent_radius_mm(), geometry)?;
-        if state.max_displacement_mm <= 0.5 * margin_mm {
-            return Ok(state);
+        if margin_band_displacement_mm(&cands.gap0_mm, &solution.gaps_mm, margin_mm) > 0.25 * margin_mm {
+            margin_mm *= 2.0;
+            continue;
         }
-        margin_mm *= 2.0;
+        let geometry = Geometry::General { head, centre: head_centre_mm };
+        return assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head.shape.equivalent_radius_mm(), geometry);
     }
 }
 
@@ -318,11 +318,27 @@ pub fn solve_contact(
         let cands = Candidates::find(compliance.surface, head_centre_mm, head_radius_mm, margin_mm);
         let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()] };
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
-        let state = assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head_radius_mm, Geometry::Sphere)?;
-        if state.max_displacement_mm <= 0.5 * margin_mm {
-            return Ok(state);
+        if margin_band_displacement_mm(&cands.gap0_mm, &solution.gaps_mm, margin_mm) > 0.25 * margin_mm {
+            margin_mm *= 2.0;
+            continue;
         }
-        margin_mm *= 2.0;
+        return assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head_radius_mm, Geometry::Sphere);
+    }
+}
+
+/// How far the outermost candidates moved, |gᵢ − g⁰ᵢ| over those whose rigid gap is in the
+/// outer half of the margin band (margin/2 ≤ g⁰ᵢ < margin), or over every candidate if that band
+/// is empty. A node left out (g⁰ ≥ margin) could touch only by moving at least the margin towards
+/// the head; the surface's displacement decays away from the patch, so the outer band bounds it,
+/// and the solve is accepted when the band moved by at most a quarter of the margin.
+fn margin_band_displacement_mm(gap0_mm: &[f64], gaps_mm: &[f64], margin_mm: f64) -> f64 {
+    let moved = |k: usize| (gaps_mm[k] - gap0_mm[k]).abs();
+    let band = (0..gap0_mm.len()).filter(|&k| gap0_mm[k] >= 0.5 * margin_mm);
+    let outer = band.clone().map(moved).fold(f64::NEG_INFINITY, f64::max);
+    if outer.is_finite() {
+        outer
+    } else {
+        (0..gap0_mm.len()).map(moved).fold(0.0, f64::max)
     }
 }
 
@@ -527,7 +543,9 @@ fn assemble_state(
     let normals: Vec<Vector3<f64>> = set.iter().map(|&k| cands.normals[k]).collect();
     let distances_mm: Vec<f64> = set.iter().map(|&k| cands.distances_mm[k]).collect();
     // G blocks among the active nodes, then uᵢ = Σⱼ Gᵢⱼ nⱼ λⱼ.
-    let blocks: Vec<Matrix3<f64>> = (0..m * m).map(|rs| compliance.block(active[rs / m], active[rs % m])).collect();
+    let g = compliance.gather(&active, &active);
+    let blocks: Vec<Matrix3<f64>> =
+        (0..m * m).map(|rs| Matrix3::from_fn(|k, d| g[(3 * (rs / m) + k, 3 * (rs % m) + d)])).collect();
     let block = |r: usize, s: usize| &blocks[r * m + s];
     let displacement_mm: Vec<Vector3<f64>> =
         (0..m).map(|r| (0..m).map(|s| block(r, s) * (normals[s] * lambda[s])).sum()).collect();
@@ -687,40 +705,33 @@ struct Lcp<'c> {
 }
 
 impl Lcp<'_> {
-    /// Ensures the compliance and Delassus columns of `set`. A batch of solves costs far less
-    /// per column than single solves (the factor is read once per batch), so when compliance
-    /// columns are missing, the 1-ring of the set comes with them: where the patch grows next.
+    /// Ensures the compliance between every candidate and `set`, and the Delassus columns of
+    /// `set`. When some of it is missing, the 1-ring of the set comes with it: where the patch
+    /// grows next, built in the same parallel pass.
     fn prepare(&mut self, compliance: &mut SurfaceCompliance, set: &[usize], pos_of: &[usize]) {
         let surface = compliance.surface;
         let mut need: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
-        if need.iter().any(|&j| !compliance.has_column(j)) {
+        if !compliance.has_between(self.candidates, &need) {
             let ring: Vec<usize> =
                 need.iter().flat_map(|&j| surface.neighbours[j].iter().copied()).filter(|&j| pos_of[j] != usize::MAX).collect();
             need.extend(ring);
+            compliance.ensure_between(self.candidates, &need);
         }
-        compliance.ensure(&need);
-        let n3 = 3 * surface.len();
-        for &k in set {
-            if self.columns[k].is_some() {
-                continue;
-            }
-            // w = G₍·ⱼ₎ nₖ over the whole surface, then Dₘₖ = nₘ · w at each candidate.
-            let col = compliance.column(self.candidates[k]);
+        compliance.mark_read(&need);
+        let new: Vec<usize> = set.iter().copied().filter(|&k| self.columns[k].is_none()).collect();
+        if new.is_empty() {
+            return;
+        }
+        // Dₘₖ = nₘ · Gₘⱼ nₖ at each candidate m (j the node of candidate k).
+        let nodes: Vec<usize> = new.iter().map(|&k| self.candidates[k]).collect();
+        let g = compliance.gather(self.candidates, &nodes);
+        for (s, &k) in new.iter().enumerate() {
             let nk = self.normals[k];
             let column: Vec<f64> = self
-                .candidates
+                .normals
                 .iter()
-                .zip(self.normals)
-                .map(|(&i, nm)| {
-                    let mut w = [0.0; 3];
-                    for (d, nkd) in nk.iter().enumerate() {
-                        let base = d * n3 + 3 * i;
-                        for (q, wq) in w.iter_mut().enumerate() {
-                            *wq += col[base + q] * nkd;
-                        }
-                    }
-                    nm[0] * w[0] + nm[1] * w[1] + nm[2] * w[2]
-                })
+                .enumerate()
+                .map(|(m, nm)| (0..3).map(|q| nm[q] * (0..3).map(|d| g[(3 * m + q, 3 * s + d)] * nk[d]).sum::<f64>()).sum())
                 .collect();
             self.columns[k] = Some(column);
         }

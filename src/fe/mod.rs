@@ -16,12 +16,17 @@
 use std::time::Instant;
 
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Conj, Mat, Par, Side};
 use rayon::prelude::*;
 
 use crate::mesh::GlenoidMesh;
+
+mod forward;
+pub use forward::ForwardSolution;
+use forward::EliminationTree;
 
 /// Isotropic linear-elastic material.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
@@ -67,6 +72,7 @@ pub struct ElasticBody {
     /// it may be (`solve_in_place_with`).
     symbolic: SymbolicCholesky<usize>,
     l_values: Vec<f64>,
+    tree: EliminationTree,
     pub stats: FeStats,
 }
 
@@ -182,8 +188,11 @@ impl ElasticBody {
             .map_err(|e| FeError::Factorisation(format!("{e:?}")))?;
         let assembly_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
+        // Supernodal always, also for small meshes: the partial forward solves walk its supernodes.
+        let symbolic_params =
+            CholeskySymbolicParams { supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL, ..Default::default() };
         let symbolic =
-            factorize_symbolic_cholesky(stiffness.symbolic(), Side::Lower, SymmetricOrdering::Amd, Default::default())
+            factorize_symbolic_cholesky(stiffness.symbolic(), Side::Lower, SymmetricOrdering::Amd, symbolic_params)
                 .map_err(|e| FeError::Factorisation(format!("{e:?}")))?;
         let mut l_values = vec![0.0; symbolic.len_val()];
         let par = faer::get_global_parallelism();
@@ -206,7 +215,8 @@ impl ElasticBody {
             assembly_s,
             factorisation_s: t1.elapsed().as_secs_f64(),
         };
-        Ok(Self { free_dof_of_node, n_free, symbolic, l_values, stats })
+        let tree = EliminationTree::new(&symbolic);
+        Ok(Self { free_dof_of_node, n_free, symbolic, l_values, tree, stats })
     }
 
     /// A 64-bit fingerprint of the factor: its size, which DOF each node has, the factor's length and
@@ -248,6 +258,12 @@ impl ElasticBody {
     }
 
     /// Displacements of every node (mm) under point forces (node, force in N).
+    /// `L⁻¹ P E` for unit loads at the free degrees of freedom `dofs`, on the rows it reaches
+    /// only ([`ForwardSolution`]); one thread.
+    pub fn forward_unit_solves(&self, dofs: &[usize]) -> ForwardSolution {
+        ForwardSolution::of_unit_loads(&self.tree, &self.symbolic, &self.l_values, dofs)
+    }
+
     pub fn displacements_mm(&self, nodal_forces_n: &[(usize, [f64; 3])]) -> Vec<[f64; 3]> {
         let mut rhs = Mat::<f64>::zeros(self.n_free, 1);
         for &(node, f) in nodal_forces_n {

@@ -4,8 +4,8 @@
 //! builds none of it again. The key is the store's (`contact::ComplianceStore::cache_key`: the
 //! factor's fingerprint, so mesh and material, with the surface, the layout and glenosim's version),
 //! so one directory holds one file per glenoid and a file is never read for another. Read before
-//! the first pose, written whole (temporary name, then rename) after the sweep when it built blocks
-//! the file did not hold. Results are identical with and without it (the blocks are the bits the
+//! the first pose, written whole (temporary name, then rename) after the sweep when it built tiles
+//! the file did not hold. Results are identical with and without it (the tiles are the bits the
 //! first run computed); `glenosim run --compliance-cache` turns it on.
 
 use std::path::{Path, PathBuf};
@@ -16,12 +16,12 @@ use crate::study::PreparedImplant;
 /// What reading the cache did.
 #[derive(Debug)]
 pub enum CacheRead {
-    /// Blocks set from the file (none built by this run).
-    Read { path: PathBuf, blocks: usize },
+    /// Tiles of G set from the file (none built by this run).
+    Read { path: PathBuf, tiles: usize },
     /// No file for this glenoid yet.
     Missing { path: PathBuf },
     /// A file was there but not used (another glenoid under the same name, damaged, unreadable): its
-    /// blocks are built again and the file is replaced after the sweep.
+    /// tiles are built again and the file is replaced after the sweep.
     Refused { path: PathBuf, reason: String },
 }
 
@@ -29,16 +29,16 @@ impl CacheRead {
     /// One line for the command line.
     pub fn describe(&self) -> String {
         match self {
-            CacheRead::Read { path, blocks } => format!("compliance: {blocks} blocks read from {}", path.display()),
+            CacheRead::Read { path, tiles } => format!("compliance: {tiles} tiles read from {}", path.display()),
             CacheRead::Missing { path } => format!("compliance: no cache yet ({} will be written)", path.display()),
             CacheRead::Refused { path, reason } => format!("compliance: cache {} not used: {reason}", path.display()),
         }
     }
 
-    /// Blocks the store held from the file.
-    pub fn blocks(&self) -> usize {
+    /// Tiles the store holds from the file.
+    pub fn tiles(&self) -> usize {
         match self {
-            CacheRead::Read { blocks, .. } => *blocks,
+            CacheRead::Read { tiles, .. } => *tiles,
             _ => 0,
         }
     }
@@ -50,7 +50,7 @@ pub fn cache_path(out_dir: &Path, prepared: &PreparedImplant) -> PathBuf {
     out_dir.join("compliance").join(format!("{key:016x}.bin"))
 }
 
-/// Sets the blocks of `prepared`'s compliance store from its cache file under `out_dir`, if there is a
+/// Sets the tiles of `prepared`'s compliance store from its cache file under `out_dir`, if there is a
 /// sound one.
 pub fn read(out_dir: &Path, prepared: &PreparedImplant) -> CacheRead {
     let path = cache_path(out_dir, prepared);
@@ -61,17 +61,17 @@ pub fn read(out_dir: &Path, prepared: &PreparedImplant) -> CacheRead {
         Err(e) => return CacheRead::Refused { path, reason: e.to_string() },
     };
     match prepared.compliance.read_cache(key, &mut file) {
-        Ok(blocks) => CacheRead::Read { path, blocks },
+        Ok(tiles) => CacheRead::Read { path, tiles },
         Err(e) => CacheRead::Refused { path, reason: e.to_string() },
     }
 }
 
-/// Writes every built block of `prepared`'s store to its cache file under `out_dir`, unless the store
-/// holds no more blocks than were read (`read`): nothing new to keep. Returns the file and the blocks
+/// Writes every built tile of `prepared`'s store to its cache file under `out_dir`, unless the store
+/// holds no more tiles than were read (`read`): nothing new to keep. Returns the file and the tiles
 /// in it when written.
 pub fn write(out_dir: &Path, prepared: &PreparedImplant, read: &CacheRead) -> std::io::Result<Option<(PathBuf, usize)>> {
-    let built = prepared.compliance.blocks_built();
-    if built == 0 || built <= read.blocks() {
+    let built = prepared.compliance.tiles_built();
+    if built == 0 || built <= read.tiles() {
         return Ok(None);
     }
     let path = cache_path(out_dir, prepared);
@@ -79,10 +79,10 @@ pub fn write(out_dir: &Path, prepared: &PreparedImplant, read: &CacheRead) -> st
         std::fs::create_dir_all(dir)?;
     }
     let key = prepared.compliance.cache_key(&prepared.body, &prepared.surface);
-    let mut blocks = 0;
+    let mut tiles = 0;
     write_atomically(&path, |out| {
-        blocks = prepared.compliance.write_cache(key, out)?;
+        tiles = prepared.compliance.write_cache(key, out)?;
         Ok(())
     })?;
-    Ok(Some((path, blocks)))
+    Ok(Some((path, tiles)))
 }

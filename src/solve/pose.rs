@@ -342,9 +342,11 @@ pub struct PoseProfile {
     /// Contact solves (one per evaluation) and their time without compliance building, s.
     pub contact_solves: usize,
     pub contact_s: f64,
-    /// Compliance blocks built during this pose (one batch solve with the factor each) and
-    /// their wall time, s.
+    /// Compliance built during this pose: blocks forward-solved (one batch of partial forward
+    /// solves each), tiles of G between two blocks, and their wall time, s.
     pub compliance_blocks: usize,
+    #[serde(default)]
+    pub compliance_tiles: usize,
     pub compliance_s: f64,
     /// Evaluations of the foundation predictor ([`foundation_predictor`]): each a sharing QP
     /// (counted in `sharing_qps`) and a foundation contact (in `contact_s`), no compliance.
@@ -362,16 +364,17 @@ impl PoseProfile {
         self.contact_solves += other.contact_solves;
         self.contact_s += other.contact_s;
         self.compliance_blocks += other.compliance_blocks;
+        self.compliance_tiles += other.compliance_tiles;
         self.compliance_s += other.compliance_s;
         self.predictor_evaluations += other.predictor_evaluations;
     }
 
-    /// "compliance … s (n blocks), contact LCPs … s (n solves), sharing QPs … s (n)": where the
+    /// "compliance … s (n blocks, n tiles), contact LCPs … s (n solves), sharing QPs … s (n)": where the
     /// time of these poses went, for one-line summaries.
     pub fn describe_phases(&self) -> String {
         format!(
-            "compliance {:.1} s ({} blocks), contact LCPs {:.1} s ({} solves), sharing QPs {:.1} s ({})",
-            self.compliance_s, self.compliance_blocks, self.contact_s, self.contact_solves, self.sharing_s, self.sharing_qps
+            "compliance {:.1} s ({} blocks, {} tiles), contact LCPs {:.1} s ({} solves), sharing QPs {:.1} s ({})",
+            self.compliance_s, self.compliance_blocks, self.compliance_tiles, self.contact_s, self.contact_solves, self.sharing_s, self.sharing_qps
         )
     }
 }
@@ -515,7 +518,7 @@ pub fn solve_pose(
     profile: &mut PoseProfile,
 ) -> Result<(PoseEvaluation, NewtonRecord), PoseError> {
     let t0 = Instant::now();
-    let (blocks0, compliance_s0) = (compliance.blocks_built, compliance.solve_s);
+    let (blocks0, tiles0, compliance_s0) = (compliance.blocks_built, compliance.tiles_built, compliance.solve_s);
     let mut newton_run = |input: &PoseInput, start: Vector3<f64>, warm: &[usize], profile: &mut PoseProfile| {
         let mut problem =
             PoseProblem { input, compliance: &mut *compliance, warm_active: warm.to_vec(), contact_settings, profile, model: ContactModel::Elastic };
@@ -524,6 +527,7 @@ pub fn solve_pose(
     let outcome = solve_under_stability(input, start_mm, warm_active, profile, &mut newton_run);
     let compliance_s = compliance.solve_s - compliance_s0;
     profile.compliance_blocks += compliance.blocks_built - blocks0;
+    profile.compliance_tiles += compliance.tiles_built - tiles0;
     profile.compliance_s += compliance_s;
     // Compliance is built inside contact solves: count it once, under compliance.
     profile.contact_s -= compliance_s;

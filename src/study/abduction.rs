@@ -570,10 +570,11 @@ pub fn run_abduction_on(
             before.predictor_s = t_predict.elapsed().as_secs_f64();
             before.predictor_evaluations = spent.predictor_evaluations;
             let t_prebuild = Instant::now();
-            let blocks0 = compliance.blocks_built;
-            compliance.ensure(&pressed_with_rings(&prepared.surface, &predicted));
+            let (blocks0, tiles0) = (compliance.blocks_built, compliance.tiles_built);
+            compliance.ensure_groups(&pressed_with_rings(&prepared.surface, &predicted));
             before.prebuild_s = t_prebuild.elapsed().as_secs_f64();
             before.prebuild_blocks = compliance.blocks_built - blocks0;
+            before.prebuild_tiles = compliance.tiles_built - tiles0;
             predicted
         }
         None => Vec::new(),
@@ -889,18 +890,22 @@ fn predict_sweep(
     Ok(out)
 }
 
-/// Every surface node some prediction presses, with its 1-ring (where the exact patch, a
-/// little wider or narrower than the foundation's, reaches), sorted and without repeats.
-fn pressed_with_rings(surface: &ArticularSurface, predicted: &[Vec<Option<(Vector3<f64>, Vec<usize>)>>]) -> Vec<usize> {
-    let mut nodes: Vec<usize> = predicted
+/// The surface nodes each prediction presses, with their 1-ring (where the exact patch, a
+/// little wider or narrower than the foundation's, reaches): one group per predicted pose,
+/// sorted and without repeats, whose compliance among themselves is built before the poses.
+fn pressed_with_rings(surface: &ArticularSurface, predicted: &[Vec<Option<(Vector3<f64>, Vec<usize>)>>]) -> Vec<Vec<usize>> {
+    predicted
         .iter()
         .flatten()
         .flatten()
-        .flat_map(|(_, pressed)| pressed.iter().flat_map(|&j| std::iter::once(j).chain(surface.neighbours[j].iter().copied())))
-        .collect();
-    nodes.sort_unstable();
-    nodes.dedup();
-    nodes
+        .map(|(_, pressed)| {
+            let mut nodes: Vec<usize> =
+                pressed.iter().flat_map(|&j| std::iter::once(j).chain(surface.neighbours[j].iter().copied())).collect();
+            nodes.sort_unstable();
+            nodes.dedup();
+            nodes
+        })
+        .collect()
 }
 
 /// A pose without a solution: its status and message, no forces.

@@ -32,12 +32,14 @@ pub struct SweepProfile {
     pub predictor_s: f64,
     #[serde(default)]
     pub predictor_evaluations: usize,
-    /// Compliance built before the sweep for the surface nodes the predicted patches press
-    /// (and their 1-rings), s and blocks: a phase of its own, in no pose's time.
+    /// Compliance built before the sweep among the surface nodes each predicted patch presses
+    /// (and their 1-rings), s, blocks forward-solved and tiles: a phase of its own, in no pose's time.
     #[serde(default)]
     pub prebuild_s: f64,
     #[serde(default)]
     pub prebuild_blocks: usize,
+    #[serde(default)]
+    pub prebuild_tiles: usize,
     /// Sum over poses of each phase (see [`PoseProfile`]).
     pub totals: PoseProfile,
     /// Newton iterations and line-search halvings over all poses.
@@ -76,6 +78,7 @@ impl SweepProfile {
             predictor_evaluations: before.predictor_evaluations,
             prebuild_s: before.prebuild_s,
             prebuild_blocks: before.prebuild_blocks,
+            prebuild_tiles: before.prebuild_tiles,
             poses: poses.len(),
             converged: converged_s.len(),
             beyond_rim: poses.iter().filter(|p| p.status == PoseStatus::BeyondRim).count(),
@@ -99,13 +102,14 @@ impl SweepProfile {
     /// A one-line summary of where the time went (report, command line).
     pub fn describe(&self) -> String {
         format!(
-            "sweep {:.1} s over {} poses: predictor {:.1} s ({} evaluations), compliance prebuild {:.1} s ({} blocks), poses: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; median converged pose {:.0} ms, slowest {:.0} ms ({}); factorisation {:.1} s",
+            "sweep {:.1} s over {} poses: predictor {:.1} s ({} evaluations), compliance prebuild {:.1} s ({} blocks, {} tiles), poses: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; median converged pose {:.0} ms, slowest {:.0} ms ({}); factorisation {:.1} s",
             self.sweep_s,
             self.poses,
             self.predictor_s,
             self.predictor_evaluations,
             self.prebuild_s,
             self.prebuild_blocks,
+            self.prebuild_tiles,
             self.totals.describe_phases(),
             self.other_s,
             self.newton_iterations,
@@ -126,6 +130,7 @@ pub struct BeforeSweep {
     pub predictor_evaluations: usize,
     pub prebuild_s: f64,
     pub prebuild_blocks: usize,
+    pub prebuild_tiles: usize,
 }
 
 /// The middle value of sorted `v` (mean of the two middle ones), NaN if empty.
@@ -155,6 +160,8 @@ pub struct StudyProfile {
     pub prebuild_s: f64,
     #[serde(default)]
     pub prebuild_blocks: usize,
+    #[serde(default)]
+    pub prebuild_tiles: usize,
     pub totals: PoseProfile,
     pub other_s: f64,
     pub newton_iterations: usize,
@@ -187,6 +194,7 @@ impl StudyProfile {
             predictor_s: seconds(|p| p.predictor_s),
             prebuild_s: seconds(|p| p.prebuild_s),
             prebuild_blocks: count(|p| p.prebuild_blocks),
+            prebuild_tiles: count(|p| p.prebuild_tiles),
             totals,
             other_s: seconds(|p| p.other_s),
             newton_iterations: count(|p| p.newton_iterations),
@@ -199,7 +207,7 @@ impl StudyProfile {
     /// A one-line summary (study report).
     pub fn describe(&self) -> String {
         format!(
-            "{} variants, {} poses ({} converged, {} beyond the rim), sweeps {:.1} s in all: predictor {:.1} s, compliance prebuild {:.1} s ({} blocks), poses: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; slowest variant {}; slowest pose {}",
+            "{} variants, {} poses ({} converged, {} beyond the rim), sweeps {:.1} s in all: predictor {:.1} s, compliance prebuild {:.1} s ({} blocks, {} tiles), poses: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; slowest variant {}; slowest pose {}",
             self.variants,
             self.poses,
             self.converged,
@@ -208,6 +216,7 @@ impl StudyProfile {
             self.predictor_s,
             self.prebuild_s,
             self.prebuild_blocks,
+            self.prebuild_tiles,
             self.totals.describe_phases(),
             self.other_s,
             self.newton_iterations,
