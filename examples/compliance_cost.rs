@@ -56,7 +56,7 @@ fn main() {
         p.totals.contact_s,
         p.totals.contact_solves
     );
-    println!("in poses: compliance {:.1} s ({} blocks); tiles built {}", p.totals.compliance_s, p.totals.compliance_blocks, prepared.compliance.tiles_built());
+    println!("in poses: compliance {:.1} s ({} blocks); tiles built {}; ordering {} ({} factor entries)", p.totals.compliance_s, p.totals.compliance_blocks, prepared.compliance.tiles_built(), body.stats.ordering, body.stats.factor_nonzeros);
     println!(
         "surface nodes with columns built {}, read by a contact solve {} (of {})",
         prepared.compliance.nodes_built(),

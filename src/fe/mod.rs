@@ -25,6 +25,7 @@ use rayon::prelude::*;
 use crate::mesh::GlenoidMesh;
 
 mod forward;
+mod ordering;
 pub use forward::ForwardSolution;
 use forward::EliminationTree;
 
@@ -60,6 +61,9 @@ pub struct FeStats {
     pub stiffness_nonzeros: usize,
     pub assembly_s: f64,
     pub factorisation_s: f64,
+    /// The fill-reducing ordering kept and the entries of its Cholesky factor.
+    pub ordering: &'static str,
+    pub factor_nonzeros: usize,
 }
 
 /// The factorised glenoid: maps nodal forces to nodal displacements, u = K⁻¹ f.
@@ -191,9 +195,17 @@ impl ElasticBody {
         // Supernodal always, also for small meshes: the partial forward solves walk its supernodes.
         let symbolic_params =
             CholeskySymbolicParams { supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL, ..Default::default() };
-        let symbolic =
-            factorize_symbolic_cholesky(stiffness.symbolic(), Side::Lower, SymmetricOrdering::Amd, symbolic_params)
+        let amd = factorize_symbolic_cholesky(stiffness.symbolic(), Side::Lower, SymmetricOrdering::Amd, symbolic_params)
+            .map_err(|e| FeError::Factorisation(format!("{e:?}")))?;
+        // The smaller factor of two orderings: faer's approximate minimum degree, and geometric
+        // nested dissection of the mesh (`ordering`), which on thin layers cuts shorter separators.
+        let (forward, inverse) = ordering::nested_dissection(mesh, &free_dof_of_node, n_free);
+        let dissection_perm = faer::perm::PermRef::new_checked(&forward, &inverse, n_free);
+        let dissection =
+            factorize_symbolic_cholesky(stiffness.symbolic(), Side::Lower, SymmetricOrdering::Custom(dissection_perm), symbolic_params)
                 .map_err(|e| FeError::Factorisation(format!("{e:?}")))?;
+        let (symbolic, ordering_name) =
+            if dissection.len_val() < amd.len_val() { (dissection, "nested dissection") } else { (amd, "approximate minimum degree") };
         let mut l_values = vec![0.0; symbolic.len_val()];
         let par = faer::get_global_parallelism();
         let mut scratch = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
@@ -214,6 +226,8 @@ impl ElasticBody {
             stiffness_nonzeros: stiffness.compute_nnz(),
             assembly_s,
             factorisation_s: t1.elapsed().as_secs_f64(),
+            ordering: ordering_name,
+            factor_nonzeros: symbolic.len_val(),
         };
         let tree = EliminationTree::new(&symbolic);
         Ok(Self { free_dof_of_node, n_free, symbolic, l_values, tree, stats })

@@ -1,0 +1,98 @@
+//! A fill-reducing ordering of the free nodes by geometric nested dissection (docs/MODEL.md §3).
+//!
+//! The node set is split at the median of its widest coordinate; the nodes of the upper half
+//! that share an element with the lower half form the separator. Both halves are ordered first
+//! (recursively), then the separator, so that eliminating one half never fills the other:
+//! fill is confined to each half and to the separator. Sets of at most [`LEAF_NODES`] nodes
+//! keep their order. A node's three degrees of freedom stay together. On the thin glenoid
+//! layer the separators are short cuts across it, shorter than the dense top of an approximate
+//! minimum degree ordering; `ElasticBody::new` keeps whichever of the two gives the smaller factor.
+
+use crate::mesh::GlenoidMesh;
+
+/// Node sets this small are not split further.
+const LEAF_NODES: usize = 48;
+
+/// The ordering as (forward, inverse) arrays over the free DOFs: `forward[k]` is the DOF in
+/// position k, `inverse[dof]` its position (faer's `Perm` convention).
+pub(crate) fn nested_dissection(mesh: &GlenoidMesh, free_dof_of_node: &[Option<usize>], n_free: usize) -> (Vec<usize>, Vec<usize>) {
+    let n = mesh.nodes_mm.len();
+    let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for tet in &mesh.tets {
+        for &a in tet {
+            for &b in tet {
+                if a != b && free_dof_of_node[a].is_some() && free_dof_of_node[b].is_some() {
+                    neighbours[a].push(b);
+                }
+            }
+        }
+    }
+    for list in neighbours.iter_mut() {
+        list.sort_unstable();
+        list.dedup();
+    }
+    let free: Vec<usize> = (0..n).filter(|&i| free_dof_of_node[i].is_some()).collect();
+    let mut order = Vec::with_capacity(free.len());
+    let mut side = vec![Side::Out; n];
+    dissect(free, &mesh.nodes_mm, &neighbours, &mut side, &mut order);
+    let mut forward = Vec::with_capacity(n_free);
+    for &node in &order {
+        let dof = free_dof_of_node[node].expect("only free nodes are ordered");
+        forward.extend([dof, dof + 1, dof + 2]);
+    }
+    let mut inverse = vec![0; n_free];
+    for (k, &dof) in forward.iter().enumerate() {
+        inverse[dof] = k;
+    }
+    (forward, inverse)
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Side {
+    Out,
+    Lower,
+    Upper,
+}
+
+/// Appends `set` to `order`: lower half, upper half, then the separator.
+fn dissect(set: Vec<usize>, points: &[[f64; 3]], neighbours: &[Vec<usize>], side: &mut [Side], order: &mut Vec<usize>) {
+    if set.len() <= LEAF_NODES {
+        order.extend(set);
+        return;
+    }
+    let extent = |axis: usize| {
+        let (lo, hi) = set.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &j| (lo.min(points[j][axis]), hi.max(points[j][axis])));
+        hi - lo
+    };
+    let mut axes = [0, 1, 2];
+    axes.sort_by(|&a, &b| extent(b).total_cmp(&extent(a)));
+    for axis in axes {
+        let mut values: Vec<f64> = set.iter().map(|&j| points[j][axis]).collect();
+        values.sort_by(f64::total_cmp);
+        let median = values[values.len() / 2];
+        for &j in &set {
+            side[j] = if points[j][axis] < median { Side::Lower } else { Side::Upper };
+        }
+        let (mut lower, mut upper, mut separator) = (Vec::new(), Vec::new(), Vec::new());
+        for &j in &set {
+            if side[j] == Side::Lower {
+                lower.push(j);
+            } else if neighbours[j].iter().any(|&k| side[k] == Side::Lower) {
+                separator.push(j);
+            } else {
+                upper.push(j);
+            }
+        }
+        for &j in &set {
+            side[j] = Side::Out;
+        }
+        if !lower.is_empty() && !upper.is_empty() {
+            dissect(lower, points, neighbours, side, order);
+            dissect(upper, points, neighbours, side, order);
+            order.extend(separator);
+            return;
+        }
+    }
+    // No coordinate splits the set (its nodes coincide along every axis): keep it whole.
+    order.extend(set);
+}
