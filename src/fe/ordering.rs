@@ -96,3 +96,32 @@ fn dissect(set: Vec<usize>, points: &[[f64; 3]], neighbours: &[Vec<usize>], side
     // No coordinate splits the set (its nodes coincide along every axis): keep it whole.
     order.extend(set);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fe::tests::box_mesh;
+    use crate::fe::{ElasticBody, Material};
+
+    #[test]
+    fn nested_dissection_is_a_permutation_keeping_each_nodes_dofs_together_and_solves_alike() {
+        let mesh = box_mesh([14, 10, 3], [7.0, 5.0, 1.5]);
+        let body = ElasticBody::new(&mesh, &Material { young_modulus_mpa: 500.0, poisson_ratio: 0.4 }).unwrap();
+        let free: Vec<Option<usize>> = (0..mesh.nodes_mm.len()).map(|i| body.free_dof(i)).collect();
+        let n_free = body.stats.free_dofs;
+        let (forward, inverse) = nested_dissection(&mesh, &free, n_free);
+        assert_eq!(forward.len(), n_free);
+        for (k, &dof) in forward.iter().enumerate() {
+            assert_eq!(inverse[dof], k);
+            if k % 3 == 0 {
+                assert_eq!((dof % 3, forward[k + 1], forward[k + 2]), (0, dof + 1, dof + 2), "a node's DOFs stay together");
+            }
+        }
+        // Whichever ordering the body kept, its K⁻¹ is symmetric (Maxwell–Betti reciprocity):
+        // u_a under a unit force at b equals u_b under a unit force at a, to round-off.
+        let (a, b) = (mesh.nodes_mm.len() - 1, mesh.nodes_mm.len() / 2);
+        let ua = body.displacements_mm(&[(b, [0.0, 0.0, 1.0])])[a][2];
+        let ub = body.displacements_mm(&[(a, [0.0, 0.0, 1.0])])[b][2];
+        assert!((ua - ub).abs() < 1e-12 * ua.abs().max(ub.abs()), "{ua} vs {ub}");
+    }
+}
