@@ -32,7 +32,7 @@ use std::collections::HashMap;
 mod compliance;
 mod foundation;
 pub mod head_shape;
-pub use compliance::{CacheError, ComplianceStore, SurfaceCompliance, BLOCK_NODES};
+pub use compliance::{CacheError, ComplianceStore, RowLayout, SurfaceCompliance, BLOCK_NODES};
 pub use foundation::{foundation_modulus_n_per_mm3, solve_foundation_contact, solve_foundation_contact_on};
 pub use head_shape::{HeadPose, HeadShape, MeshHead, Projection};
 
@@ -279,7 +279,7 @@ pub fn solve_contact_on(
     let mut margin_mm = settings.candidate_margin_mm;
     loop {
         let cands = Candidates::find_on(compliance.surface, head_centre_mm, head, margin_mm);
-        let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()] };
+        let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()], layout: None };
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
         if margin_band_displacement_mm(&cands.gap0_mm, &solution.gaps_mm, margin_mm) > 0.25 * margin_mm {
             margin_mm *= 2.0;
@@ -316,7 +316,7 @@ pub fn solve_contact(
     let mut margin_mm = settings.candidate_margin_mm;
     loop {
         let cands = Candidates::find(compliance.surface, head_centre_mm, head_radius_mm, margin_mm);
-        let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()] };
+        let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()], layout: None };
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
         if margin_band_displacement_mm(&cands.gap0_mm, &solution.gaps_mm, margin_mm) > 0.25 * margin_mm {
             margin_mm *= 2.0;
@@ -702,6 +702,8 @@ struct Lcp<'c> {
     normals: &'c [Vector3<f64>],
     gap0: &'c [f64],
     columns: Vec<Option<Vec<f64>>>,
+    /// The candidates grouped by compliance block, made at the first column.
+    layout: Option<RowLayout>,
 }
 
 impl Lcp<'_> {
@@ -723,16 +725,10 @@ impl Lcp<'_> {
             return;
         }
         // Dₘₖ = nₘ · Gₘⱼ nₖ at each candidate m (j the node of candidate k).
+        let layout = self.layout.get_or_insert_with(|| compliance.row_layout(self.candidates));
         let nodes: Vec<usize> = new.iter().map(|&k| self.candidates[k]).collect();
-        let g = compliance.gather(self.candidates, &nodes);
-        for (s, &k) in new.iter().enumerate() {
-            let nk = self.normals[k];
-            let column: Vec<f64> = self
-                .normals
-                .iter()
-                .enumerate()
-                .map(|(m, nm)| (0..3).map(|q| nm[q] * (0..3).map(|d| g[(3 * m + q, 3 * s + d)] * nk[d]).sum::<f64>()).sum())
-                .collect();
+        let normals: Vec<Vector3<f64>> = new.iter().map(|&k| self.normals[k]).collect();
+        for (k, column) in new.into_iter().zip(compliance.normal_columns(layout, self.normals, &nodes, &normals)) {
             self.columns[k] = Some(column);
         }
     }
