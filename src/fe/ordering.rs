@@ -1,7 +1,7 @@
 //! A fill-reducing ordering of the free nodes by geometric nested dissection (docs/MODEL.md §3).
 //!
-//! The node set is split at the median of its widest coordinate; the nodes of the upper half
-//! that share an element with the lower half form the separator. Both halves are ordered first
+//! The node set is split by a plane normal to a coordinate axis; the nodes above it that share an
+//! element with a node below form the separator. Both halves are ordered first
 //! (recursively), then the separator, so that eliminating one half never fills the other:
 //! fill is confined to each half and to the separator. Sets of at most [`LEAF_NODES`] nodes
 //! keep their order. A node's three degrees of freedom stay together. On the thin glenoid
@@ -54,47 +54,60 @@ enum Side {
     Upper,
 }
 
-/// Appends `set` to `order`: lower half, upper half, then the separator.
+/// Appends `set` to `order`: lower half, upper half, then the separator. Of the cuts at the 30,
+/// 40, 50, 60 and 70 % quantiles of each coordinate, the one with the smallest separator is
+/// taken (on a graded mesh the median cut of the widest axis runs through the finest zone).
 fn dissect(set: Vec<usize>, points: &[[f64; 3]], neighbours: &[Vec<usize>], side: &mut [Side], order: &mut Vec<usize>) {
     if set.len() <= LEAF_NODES {
         order.extend(set);
         return;
     }
-    let extent = |axis: usize| {
-        let (lo, hi) = set.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &j| (lo.min(points[j][axis]), hi.max(points[j][axis])));
-        hi - lo
-    };
-    let mut axes = [0, 1, 2];
-    axes.sort_by(|&a, &b| extent(b).total_cmp(&extent(a)));
-    for axis in axes {
+    let mut best: Option<(Vec<usize>, Vec<usize>, Vec<usize>)> = None;
+    for axis in 0..3 {
         let mut values: Vec<f64> = set.iter().map(|&j| points[j][axis]).collect();
         values.sort_by(f64::total_cmp);
-        let median = values[values.len() / 2];
-        for &j in &set {
-            side[j] = if points[j][axis] < median { Side::Lower } else { Side::Upper };
-        }
-        let (mut lower, mut upper, mut separator) = (Vec::new(), Vec::new(), Vec::new());
-        for &j in &set {
-            if side[j] == Side::Lower {
-                lower.push(j);
-            } else if neighbours[j].iter().any(|&k| side[k] == Side::Lower) {
-                separator.push(j);
-            } else {
-                upper.push(j);
+        for quantile in [0.5, 0.4, 0.6, 0.3, 0.7] {
+            let cut = values[((values.len() as f64) * quantile) as usize];
+            let (lower, upper, separator) = split(&set, points, neighbours, side, axis, cut);
+            if lower.is_empty() || upper.is_empty() {
+                continue;
+            }
+            if best.as_ref().is_none_or(|b| separator.len() < b.2.len()) {
+                best = Some((lower, upper, separator));
             }
         }
-        for &j in &set {
-            side[j] = Side::Out;
-        }
-        if !lower.is_empty() && !upper.is_empty() {
+    }
+    match best {
+        Some((lower, upper, separator)) => {
             dissect(lower, points, neighbours, side, order);
             dissect(upper, points, neighbours, side, order);
             order.extend(separator);
-            return;
+        }
+        // No coordinate splits the set (its nodes coincide along every axis): keep it whole.
+        None => order.extend(set),
+    }
+}
+
+/// The nodes of `set` below `cut` along `axis`, those above it, and the separator: the nodes
+/// above it that share an element with a node below.
+fn split(set: &[usize], points: &[[f64; 3]], neighbours: &[Vec<usize>], side: &mut [Side], axis: usize, cut: f64) -> (Vec<usize>, Vec<usize>, Vec<usize>) {
+    for &j in set {
+        side[j] = if points[j][axis] < cut { Side::Lower } else { Side::Upper };
+    }
+    let (mut lower, mut upper, mut separator) = (Vec::new(), Vec::new(), Vec::new());
+    for &j in set {
+        if side[j] == Side::Lower {
+            lower.push(j);
+        } else if neighbours[j].iter().any(|&k| side[k] == Side::Lower) {
+            separator.push(j);
+        } else {
+            upper.push(j);
         }
     }
-    // No coordinate splits the set (its nodes coincide along every axis): keep it whole.
-    order.extend(set);
+    for &j in set {
+        side[j] = Side::Out;
+    }
+    (lower, upper, separator)
 }
 
 #[cfg(test)]
