@@ -1,7 +1,7 @@
-//! What the surface compliance costs on the default mesh (issue 12): one factorisation against
-//! solves with the factor in batches of several sizes (seconds per right-hand side, one thread),
-//! then the default sweep on a fresh store: surface nodes whose columns were built against the
-//! nodes some contact solve read.
+//! What the surface compliance costs on the default mesh (issue 12): the rows a partial forward
+//! solve keeps, one factorisation against full solves with the factor in batches of several sizes
+//! (seconds per right-hand side, one thread), then the default sweep on a fresh store: blocks and
+//! tiles built, surface nodes forward-solved against the nodes some contact solve read.
 //! Run: `cargo run --release --example compliance_cost [SCENARIO]`.
 
 use std::path::PathBuf;
@@ -25,6 +25,22 @@ fn main() {
         prepared.surface.len(),
         prepared.compliance.n_blocks(),
         body.stats.factorisation_s
+    );
+    // Rows a partial forward solve keeps (the elimination-tree reach), one surface node at a time.
+    let reach: Vec<usize> = (0..prepared.surface.len())
+        .step_by(7)
+        .map(|i| {
+            let d = body.free_dof(prepared.surface.mesh_nodes[i]).unwrap();
+            body.forward_unit_solves(&[d, d + 1, d + 2]).nrows()
+        })
+        .collect();
+    println!(
+        "partial forward solve of one surface node: {:.0} of {n_free} rows on average ({} sampled, largest {}); ordering {}, {} factor entries",
+        reach.iter().sum::<usize>() as f64 / reach.len() as f64,
+        reach.len(),
+        reach.iter().max().unwrap(),
+        body.stats.ordering,
+        body.stats.factor_nonzeros
     );
     for &rhs in &[1usize, 3, 12, 24, 48, 96, 192, 384] {
         let mut m = Mat::<f64>::zeros(n_free, rhs);
@@ -56,9 +72,9 @@ fn main() {
         p.totals.contact_s,
         p.totals.contact_solves
     );
-    println!("in poses: compliance {:.1} s ({} blocks); tiles built {}; ordering {} ({} factor entries)", p.totals.compliance_s, p.totals.compliance_blocks, prepared.compliance.tiles_built(), body.stats.ordering, body.stats.factor_nonzeros);
+    println!("in poses: compliance {:.1} s ({} blocks, {} tiles); tiles built in all {}", p.totals.compliance_s, p.totals.compliance_blocks, p.totals.compliance_tiles, prepared.compliance.tiles_built());
     println!(
-        "surface nodes with columns built {}, read by a contact solve {} (of {})",
+        "surface nodes forward-solved {}, read by a contact solve {} (of {})",
         prepared.compliance.nodes_built(),
         prepared.compliance.nodes_read(),
         prepared.surface.len()
