@@ -9,7 +9,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use glenosim::contact::head_shape::icosphere;
-use glenosim::contact::ContactSettings;
+use glenosim::contact::{ContactSettings, ContactWorkspace};
 use glenosim::input::stl::write_stl;
 use glenosim::input::triangle_surface::TriangleSurface;
 use glenosim::scenario::LoadedScenario;
@@ -68,7 +68,7 @@ fn sweep(case: &Case, compliance: &mut glenosim::contact::SurfaceCompliance, sta
             (None, i) if i > 0 => &out[i - 1],
             _ => &seated,
         };
-        let (e, rec) = solve_pose(&input, compliance, *start, warm, &settings, &newton, Default::default(), &mut PoseProfile::default()).unwrap();
+        let (e, rec) = solve_pose(&input, compliance, &mut ContactWorkspace::new(), *start, warm, &settings, &newton, Default::default(), &mut PoseProfile::default()).unwrap();
         assert!(rec.converged, "{elevation}°: {rec:?}");
         out.push((e.head_centre_mm, e.contact.active.clone()));
     }

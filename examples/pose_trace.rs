@@ -17,7 +17,7 @@
 //! solver (continuation), as the study does, and traces the pose E from the last converged one.
 use std::path::Path;
 
-use glenosim::contact::ContactSettings;
+use glenosim::contact::{ContactSettings, ContactWorkspace};
 use glenosim::scenario::LoadedScenario;
 use glenosim::sharing::settings::SharingMethod;
 use glenosim::sharing::StabilityLimit;
@@ -84,7 +84,7 @@ fn main() {
             let sh = sharing_at(pose.elevation_deg);
             let input = input_for!(pose, &sh, setup.stability);
             let p0 = if warm.is_empty() { rigid_seat(&input, start).unwrap().head_centre_mm } else { start };
-            let (e, rec) = solve_pose(&input, &mut compliance, p0, &warm, &settings, &newton, NewtonControl { cancel: None, retry: Retry::OnceFromRestart }, &mut Default::default()).unwrap();
+            let (e, rec) = solve_pose(&input, &mut compliance, &mut ContactWorkspace::new(), p0, &warm, &settings, &newton, NewtonControl { cancel: None, retry: Retry::OnceFromRestart }, &mut Default::default()).unwrap();
             println!("walk {:5.1}°: converged {} in {} it, |F| {:.0} N, angle {:.1}°", pose.elevation_deg, rec.converged, rec.iterations, e.contact_force_on_head_n.norm(), angle(frame.vector_to_glenoid(e.muscle_and_load_resultant_n())).0);
             if rec.converged {
                 start = e.head_centre_mm;

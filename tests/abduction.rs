@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use common::{glenosim_command, repo_path, scenario};
 
-use glenosim::contact::ContactSettings;
+use glenosim::contact::{ContactSettings, ContactWorkspace};
 use glenosim::sharing::QpAlgorithm;
 use glenosim::solve::pose::{evaluate_pose, solve_pose, PoseInput, PoseProfile, PoseSharing};
 use glenosim::solve::NewtonSettings;
@@ -270,7 +270,7 @@ fn emg_fed_the_stress_activations_returns_the_stress_solution() {
             co_contraction: &s.co_contraction,
             rim_check: None,
         };
-        let (em, rec) = solve_pose(&input, &mut compliance, Vector3::from(st.head_centre_mm), &[], &settings, &newton, Default::default(), &mut PoseProfile::default()).unwrap();
+        let (em, rec) = solve_pose(&input, &mut compliance, &mut ContactWorkspace::new(), Vector3::from(st.head_centre_mm), &[], &settings, &newton, Default::default(), &mut PoseProfile::default()).unwrap();
         assert!(rec.converged, "{}°: {rec:?}", st.elevation_deg);
         let scale = st.muscles.iter().map(|m| m.force_n).fold(0.0f64, f64::max);
         for (m, f) in st.muscles.iter().zip(&em.forces_n) {

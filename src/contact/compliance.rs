@@ -335,6 +335,25 @@ impl<'a> SurfaceCompliance<'a> {
         let n3 = 3 * self.surface.len();
         Matrix3::from_fn(|k, d| col[d * n3 + 3 * i + k])
     }
+
+    /// The compliance among two lists of surface nodes as one dense 3|rows| × 3|cols| matrix,
+    /// entry (3r + k, 3s + d) = (G_{rows[r], cols[s]})ₖd: the displacements at `rows` due to unit
+    /// forces at `cols`, ready for dense products. Panics if a column of `cols` was not ensured.
+    pub fn gather(&self, rows: &[usize], cols: &[usize]) -> Mat<f64> {
+        let n3 = 3 * self.surface.len();
+        let mut out = Mat::<f64>::zeros(3 * rows.len(), 3 * cols.len());
+        for (s, &j) in cols.iter().enumerate() {
+            let col = self.column(j);
+            for d in 0..3 {
+                let source = &col[d * n3..(d + 1) * n3];
+                let target = out.col_as_slice_mut(3 * s + d);
+                for (r, &i) in rows.iter().enumerate() {
+                    target[3 * r..3 * r + 3].copy_from_slice(&source[3 * i..3 * i + 3]);
+                }
+            }
+        }
+        out
+    }
 }
 
 #[cfg(test)]
@@ -375,6 +394,28 @@ mod tests {
         let mut other = SurfaceCompliance::new(&body, &surface, &store);
         other.ensure(&[j]);
         assert_eq!(other.solves, 0);
+    }
+
+    /// `gather` lays out the same blocks as `block`: entry (3r + k, 3s + d) = (G_{rows[r], cols[s]})ₖd.
+    #[test]
+    fn gather_holds_the_blocks_of_its_rows_and_columns() {
+        let mesh = box_mesh([8, 8, 3], [4.0, 4.0, 1.5]);
+        let body = ElasticBody::new(&mesh, &Material { young_modulus_mpa: 500.0, poisson_ratio: 0.4 }).unwrap();
+        let surface = ArticularSurface::new(&mesh);
+        let store = ComplianceStore::new(&surface);
+        let mut compliance = SurfaceCompliance::new(&body, &surface, &store);
+        let (rows, cols) = ([5, 0, surface.len() - 1, 17], [surface.len() / 2, 3]);
+        compliance.ensure(&cols);
+        let g = compliance.gather(&rows, &cols);
+        assert_eq!((g.nrows(), g.ncols()), (12, 6));
+        for (r, &i) in rows.iter().enumerate() {
+            for (s, &j) in cols.iter().enumerate() {
+                let block = compliance.block(i, j);
+                for (k, d) in (0..3).flat_map(|k| (0..3).map(move |d| (k, d))) {
+                    assert_eq!(g[(3 * r + k, 3 * s + d)], block[(k, d)]);
+                }
+            }
+        }
     }
 
     #[test]

@@ -31,16 +31,19 @@ use std::collections::HashMap;
 
 mod compliance;
 mod foundation;
+mod workspace;
 pub mod head_shape;
 pub use compliance::{CacheError, ComplianceStore, SurfaceCompliance, BLOCK_NODES};
+pub use workspace::ContactWorkspace;
+use workspace::SolveKey;
 pub use foundation::{foundation_modulus_n_per_mm3, solve_foundation_contact, solve_foundation_contact_on};
 pub use head_shape::{HeadPose, HeadShape, MeshHead, Projection};
 
 use faer::Mat;
-use faer::prelude::Solve;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use crate::mesh::GlenoidMesh;
+
 
 /// The articular surface of the mesh: the nodes that can touch the head.
 #[derive(Debug, Clone)]
@@ -273,20 +276,55 @@ pub fn solve_contact_on(
     warm_active: &[usize],
     settings: &ContactSettings,
 ) -> Result<ContactState, ContactError> {
-    if let HeadShape::Sphere { radius_mm } = head.shape {
-        return solve_contact(compliance, head_centre_mm, *radius_mm, warm_active, settings);
+    solve_contact_on_with(compliance, &mut ContactWorkspace::new(), head_centre_mm, head, warm_active, settings)
+}
+
+/// [`solve_contact_on`] with what earlier solves of the same run (a pose's Newton iterates, a
+/// sweep's poses) left in `workspace` reused and extended: the same answer, less memory traffic.
+pub fn solve_contact_on_with(
+    compliance: &mut SurfaceCompliance,
+    workspace: &mut ContactWorkspace,
+    head_centre_mm: Vector3<f64>,
+    head: &HeadPose,
+    warm_active: &[usize],
+    settings: &ContactSettings,
+) -> Result<ContactState, ContactError> {
+    let key = SolveKey::new(head_centre_mm, head.shape as *const HeadShape as usize, head.shape.equivalent_radius_mm(), head.head_to_glenoid, settings);
+    if let Some(state) = workspace.repeated(&key) {
+        return Ok(state);
     }
-    let mut margin_mm = settings.candidate_margin_mm;
+    let state = match head.shape {
+        HeadShape::Sphere { radius_mm } => solve_sphere_contact(compliance, workspace, head_centre_mm, *radius_mm, warm_active, settings)?,
+        _ => solve_general_contact(compliance, workspace, head_centre_mm, head, warm_active, settings)?,
+    };
+    workspace.remember(key, &state);
+    Ok(state)
+}
+
+/// The contact of a head that is not a sphere, on the projections of [`HeadPose::project`].
+fn solve_general_contact(
+    compliance: &mut SurfaceCompliance,
+    workspace: &mut ContactWorkspace,
+    head_centre_mm: Vector3<f64>,
+    head: &HeadPose,
+    warm_active: &[usize],
+    settings: &ContactSettings,
+) -> Result<ContactState, ContactError> {
+    let mut searched = Candidates::find_on(compliance.surface, head_centre_mm, head, settings.candidate_margin_mm);
+    let mut margin_mm = searched.working_margin_mm();
     loop {
-        let cands = Candidates::find_on(compliance.surface, head_centre_mm, head, margin_mm);
-        let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()] };
+        let cands = searched.below(margin_mm);
+        let mut lcp = Lcp::new(&cands, workspace);
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
         let geometry = Geometry::General { head, centre: head_centre_mm };
-        let state = assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head.shape.equivalent_radius_mm(), geometry)?;
+        let state = assemble_state(compliance, &mut lcp, &cands, solution, head_centre_mm, head.shape.equivalent_radius_mm(), geometry)?;
         if state.max_displacement_mm <= 0.5 * margin_mm {
             return Ok(state);
         }
         margin_mm *= 2.0;
+        if margin_mm > searched.margin_mm {
+            searched = Candidates::find_on(compliance.surface, head_centre_mm, head, margin_mm);
+        }
     }
 }
 
@@ -302,10 +340,12 @@ enum Geometry<'h> {
 /// `warm_active` (local surface nodes) of a neighbouring solution if given.
 ///
 /// Each pass is the candidate search, the LCP on the candidates, then the state (forces,
-/// displacements, energy, force and stiffness on the head). Nodes farther than the candidate
+/// displacements, energy, force and stiffness on the head). Nodes farther than the working
 /// margin from the head are left out of the LCP; if the largest surface displacement turns out
 /// to exceed half the margin, the solve is repeated with a doubled margin, so that no excluded
-/// node could have come into contact.
+/// node could have come into contact. The working margin is the candidate margin of the
+/// settings, narrowed to [`MARGIN_PER_PENETRATION`] times the head's deepest rigid penetration
+/// when that is less ([`Candidates::working_margin_mm`]).
 pub fn solve_contact(
     compliance: &mut SurfaceCompliance,
     head_centre_mm: Vector3<f64>,
@@ -313,18 +353,41 @@ pub fn solve_contact(
     warm_active: &[usize],
     settings: &ContactSettings,
 ) -> Result<ContactState, ContactError> {
-    let mut margin_mm = settings.candidate_margin_mm;
+    solve_sphere_contact(compliance, &mut ContactWorkspace::new(), head_centre_mm, head_radius_mm, warm_active, settings)
+}
+
+fn solve_sphere_contact(
+    compliance: &mut SurfaceCompliance,
+    workspace: &mut ContactWorkspace,
+    head_centre_mm: Vector3<f64>,
+    head_radius_mm: f64,
+    warm_active: &[usize],
+    settings: &ContactSettings,
+) -> Result<ContactState, ContactError> {
+    let mut searched = Candidates::find(compliance.surface, head_centre_mm, head_radius_mm, settings.candidate_margin_mm);
+    let mut margin_mm = searched.working_margin_mm();
     loop {
-        let cands = Candidates::find(compliance.surface, head_centre_mm, head_radius_mm, margin_mm);
-        let mut lcp = Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()] };
+        let cands = searched.below(margin_mm);
+        let mut lcp = Lcp::new(&cands, workspace);
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
-        let state = assemble_state(compliance, &lcp, &cands, solution, head_centre_mm, head_radius_mm, Geometry::Sphere)?;
+        let state = assemble_state(compliance, &mut lcp, &cands, solution, head_centre_mm, head_radius_mm, Geometry::Sphere)?;
         if state.max_displacement_mm <= 0.5 * margin_mm {
             return Ok(state);
         }
         margin_mm *= 2.0;
+        if margin_mm > searched.margin_mm {
+            searched = Candidates::find(compliance.surface, head_centre_mm, head_radius_mm, margin_mm);
+        }
     }
 }
+
+/// The working candidate margin per unit of the head's deepest rigid penetration δ = max(−g⁰ᵢ).
+/// A node rigidly penetrating by δ is pushed back by at least δ (its gap closes to ≥ 0), so the
+/// largest surface displacement is at least δ and a margin below 2δ always fails the half-margin
+/// check; on the default study it equals δ at every solve (the deepest node carries the largest
+/// displacement), and nodes with g⁰ ≥ 2.5δ moved by at most 0.06δ. 2.5δ passes the check with a
+/// quarter to spare while leaving out about half of the 0.5 mm margin's candidates.
+pub const MARGIN_PER_PENETRATION: f64 = 2.5;
 
 /// The surface nodes that may touch the head: rigid gap g⁰ = ρ − R below the margin.
 struct Candidates {
@@ -338,11 +401,38 @@ struct Candidates {
     position_of: Vec<usize>,
     /// A general head's projection of each candidate (empty for the sphere).
     projections: Vec<Projection>,
+    /// Every node with g⁰ below this margin is a candidate (mm).
+    margin_mm: f64,
 }
 
 impl Candidates {
+    /// The margin to solve with: [`MARGIN_PER_PENETRATION`] × the deepest rigid penetration δ
+    /// when that is below the searched margin (and δ > 0), else the searched margin.
+    fn working_margin_mm(&self) -> f64 {
+        let deepest_mm = self.gap0_mm.iter().fold(0.0f64, |a, &g| a.max(-g));
+        if deepest_mm > 0.0 { self.margin_mm.min(MARGIN_PER_PENETRATION * deepest_mm) } else { self.margin_mm }
+    }
+
+    /// The candidates whose g⁰ is below `margin_mm` (≤ the searched margin), in the same order.
+    fn below(&self, margin_mm: f64) -> Candidates {
+        let mut kept = Self::empty(self.position_of.len(), margin_mm);
+        for (k, &i) in self.nodes.iter().enumerate() {
+            if self.gap0_mm[k] < margin_mm {
+                kept.position_of[i] = kept.nodes.len();
+                kept.nodes.push(i);
+                kept.normals.push(self.normals[k]);
+                kept.distances_mm.push(self.distances_mm[k]);
+                kept.gap0_mm.push(self.gap0_mm[k]);
+                if let Some(p) = self.projections.get(k) {
+                    kept.projections.push(*p);
+                }
+            }
+        }
+        kept
+    }
+
     fn find(surface: &ArticularSurface, c: Vector3<f64>, head_radius_mm: f64, margin_mm: f64) -> Self {
-        let mut cands = Self::empty(surface.len());
+        let mut cands = Self::empty(surface.len(), margin_mm);
         for (i, x) in surface.positions_mm.iter().enumerate() {
             let rho = (x - c).norm();
             let g0 = rho - head_radius_mm;
@@ -357,7 +447,7 @@ impl Candidates {
         cands
     }
 
-    fn empty(n: usize) -> Self {
+    fn empty(n: usize, margin_mm: f64) -> Self {
         Self {
             nodes: Vec::new(),
             normals: Vec::new(),
@@ -365,6 +455,7 @@ impl Candidates {
             gap0_mm: Vec::new(),
             position_of: vec![usize::MAX; n],
             projections: Vec::new(),
+            margin_mm,
         }
     }
 
@@ -372,7 +463,7 @@ impl Candidates {
     /// with n = N; nodes farther from c than the bounding radius plus the margin are skipped
     /// without a query (d ≥ |x − c| − r_bound).
     fn find_on(surface: &ArticularSurface, c: Vector3<f64>, head: &HeadPose, margin_mm: f64) -> Self {
-        let mut cands = Self::empty(surface.len());
+        let mut cands = Self::empty(surface.len(), margin_mm);
         let reach = head.shape.bounding_radius_mm() + margin_mm;
         for (i, x) in surface.positions_mm.iter().enumerate() {
             let rho = (x - c).norm();
@@ -394,12 +485,40 @@ impl Candidates {
 }
 
 /// The solved LCP: the active set (candidate positions), λ on it, the gaps of every
-/// candidate, and the active-set iterations taken.
+/// candidate, the active-set iterations taken, and the Cholesky factor of D on the set when the
+/// last step computed it (the stiffness solves with it again).
 struct LcpSolution {
     set: Vec<usize>,
     lambda: Vec<f64>,
     gaps_mm: Vec<f64>,
     iterations: usize,
+    factor: Option<DelassusFactor>,
+}
+
+/// The Cholesky factor L of D restricted to an active set, D_AA = LLᵀ (dense, faer, one thread:
+/// the matrix of one contact solve is small).
+struct DelassusFactor {
+    l: Mat<f64>,
+}
+
+impl DelassusFactor {
+    fn new(mut d: Mat<f64>) -> Result<Self, ContactError> {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
+        let mut scratch = MemBuffer::new(cholesky_in_place_scratch::<f64>(d.nrows(), faer::Par::Seq, Default::default()));
+        cholesky_in_place(d.as_mut(), Default::default(), faer::Par::Seq, MemStack::new(&mut scratch), Default::default())
+            .map_err(|_| ContactError::Singular)?;
+        Ok(Self { l: d })
+    }
+
+    /// x = D_AA⁻¹ b (a column or several).
+    fn solve(&self, b: &Mat<f64>) -> Mat<f64> {
+        use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+        let mut x = b.clone();
+        let mut scratch = MemBuffer::new(StackReq::EMPTY);
+        faer::linalg::cholesky::llt::solve::solve_in_place_with_conj(self.l.as_ref(), faer::Conj::No, x.as_mut(), faer::Par::Seq, MemStack::new(&mut scratch));
+        x
+    }
 }
 
 /// Solves the contact LCP from the warm active set (surface nodes `warm_active`; if none of
@@ -426,13 +545,13 @@ fn solve_lcp(
     for _ in 0..25 {
         iterations += 1;
         lcp.prepare(compliance, &set, position_of);
-        let z = lcp.solve_on(&set)?;
+        let (z, factor) = lcp.solve_on(&set)?;
         let g = lcp.gaps(&set, &z);
         let mut next: Vec<usize> = set.iter().zip(&z).filter(|(_, &l)| l > 0.0).map(|(&k, _)| k).collect();
         next.extend(penetrating_outside(&set, &g, gap_tolerance_mm));
         next.sort_unstable();
         if next == set {
-            return Ok(LcpSolution { set, lambda: z, gaps_mm: g, iterations });
+            return Ok(LcpSolution { set, lambda: z, gaps_mm: g, iterations, factor });
         }
         if seen_sets.contains(&next) {
             break;
@@ -457,6 +576,8 @@ fn lawson_hanson(
     let batch_outer_limit = 50;
     let max_iterations = batch_outer_limit + 10 * n_c.max(10);
     let mut lambda = vec![0.0; set.len()];
+    // The factor of the last face solved on, when its minimiser was kept whole (set unchanged since).
+    let mut factor: Option<DelassusFactor>;
     let mut outer = 0;
     loop {
         outer += 1;
@@ -466,10 +587,12 @@ fn lawson_hanson(
         }
         lcp.prepare(compliance, &set, position_of);
         // Inner loop: move to the minimiser on the current face, keeping λ ≥ 0.
+        factor = None;
         while !set.is_empty() {
-            let z = lcp.solve_on(&set)?;
+            let (z, face_factor) = lcp.solve_on(&set)?;
             if z.iter().all(|&v| v > 0.0) {
                 lambda = z;
+                factor = face_factor;
                 break;
             }
             let mut alpha = 1.0f64;
@@ -494,7 +617,7 @@ fn lawson_hanson(
         let mut violators: Vec<(usize, f64)> =
             penetrating_outside(&set, &g, gap_tolerance_mm).into_iter().map(|k| (k, g[k])).collect();
         if violators.is_empty() {
-            return Ok(LcpSolution { set, lambda, gaps_mm: g, iterations });
+            return Ok(LcpSolution { set, lambda, gaps_mm: g, iterations, factor });
         }
         violators.sort_by(|a, b| a.1.total_cmp(&b.1));
         if outer > batch_outer_limit {
@@ -511,14 +634,14 @@ fn lawson_hanson(
 /// E = ½ Σ λᵢ nᵢ·uᵢ, its gradient ∇E = Σ λᵢ tᵢ, and the stiffness ∇²E ([`head_stiffness`]).
 fn assemble_state(
     compliance: &SurfaceCompliance,
-    lcp: &Lcp,
+    lcp: &mut Lcp,
     cands: &Candidates,
     solution: LcpSolution,
     head_centre_mm: Vector3<f64>,
     head_radius_mm: f64,
     geometry: Geometry,
 ) -> Result<ContactState, ContactError> {
-    let LcpSolution { set, lambda, gaps_mm: gaps_all, iterations } = solution;
+    let LcpSolution { set, lambda, gaps_mm: gaps_all, iterations, factor } = solution;
     // The largest normal surface displacement among the candidates, |gᵢ − g⁰ᵢ| = |nᵢ·uᵢ|, is
     // what the candidate margin must exceed.
     let max_displacement_mm = (0..cands.nodes.len()).map(|k| (gaps_all[k] - cands.gap0_mm[k]).abs()).fold(0.0, f64::max);
@@ -526,11 +649,17 @@ fn assemble_state(
     let active: Vec<usize> = set.iter().map(|&k| cands.nodes[k]).collect();
     let normals: Vec<Vector3<f64>> = set.iter().map(|&k| cands.normals[k]).collect();
     let distances_mm: Vec<f64> = set.iter().map(|&k| cands.distances_mm[k]).collect();
-    // G blocks among the active nodes, then uᵢ = Σⱼ Gᵢⱼ nⱼ λⱼ.
-    let blocks: Vec<Matrix3<f64>> = (0..m * m).map(|rs| compliance.block(active[rs / m], active[rs % m])).collect();
-    let block = |r: usize, s: usize| &blocks[r * m + s];
-    let displacement_mm: Vec<Vector3<f64>> =
-        (0..m).map(|r| (0..m).map(|s| block(r, s) * (normals[s] * lambda[s])).sum()).collect();
+    // G_AA, the 3m × 3m compliance among the active nodes (held by the workspace); then u = G_AA f
+    // with f stacking the nodal forces nⱼλⱼ: uᵢ = Σⱼ Gᵢⱼ nⱼ λⱼ.
+    let factor = match factor {
+        Some(f) => Some(f),
+        None if m > 0 => Some(lcp.factor(&set)?),
+        None => None,
+    };
+    let g_aa = lcp.workspace.square(&active);
+    let forces = Mat::<f64>::from_fn(3 * m, 1, |i, _| normals[i / 3][i % 3] * lambda[i / 3]);
+    let u = compliance_times(g_aa, &forces);
+    let displacement_mm: Vec<Vector3<f64>> = (0..m).map(|r| Vector3::new(u[(3 * r, 0)], u[(3 * r + 1, 0)], u[(3 * r + 2, 0)])).collect();
     let energy_nmm = 0.5 * (0..m).map(|r| lambda[r] * normals[r].dot(&displacement_mm[r])).sum::<f64>();
     // tᵢ = nᵢ + Wᵢuᵢ: the sphere's Wᵢ = Pᵢ/ρᵢ in its closed form, a general head's from its projection.
     let curvature: Vec<Matrix3<f64>> = match geometry {
@@ -558,11 +687,11 @@ fn assemble_state(
         lambda: &lambda,
         displacement_mm: &displacement_mm,
         tangents: &tangents,
-        blocks: &blocks,
+        compliance: g_aa,
         curvature: &curvature,
         curvature_change: &curvature_change,
     };
-    let (dforce_dcentre, stiffness) = head_stiffness(lcp, &active_nodes)?;
+    let (dforce_dcentre, stiffness) = head_stiffness(factor.as_ref(), &active_nodes);
     let (moment_on_head_nmm, moment_gradient_n) = match geometry {
         Geometry::Sphere => (Vector3::zeros(), Matrix3::zeros()),
         Geometry::General { .. } => contact_moment(
@@ -595,13 +724,28 @@ fn assemble_state(
     })
 }
 
+/// G b for the n × n column-major G_AA and an n × q matrix b (faer, one thread: the matrices of
+/// one contact solve are small).
+fn compliance_times(g: &[f64], b: &Mat<f64>) -> Mat<f64> {
+    let n = b.nrows();
+    let mut out = Mat::<f64>::zeros(n, b.ncols());
+    let g = faer::MatRef::from_column_major_slice(g, n, n);
+    faer::linalg::matmul::matmul(&mut out, faer::Accum::Replace, g, b, 1.0, faer::Par::Seq);
+    out
+}
+
+/// The 3 × 3 block of rows 3r..3r+3 of a 3m × 3 matrix.
+fn row_block(a: &Mat<f64>, r: usize) -> Matrix3<f64> {
+    Matrix3::from_fn(|k, q| a[(3 * r + k, q)])
+}
+
 /// Pᵢ = I − nᵢnᵢᵀ: the projector onto the plane normal to n.
 fn projector(n: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::identity() - n * n.transpose()
 }
 
-/// The active nodes' quantities the stiffness needs (all in active-set order; `blocks` the
-/// m × m compliance blocks Gᵣₛ, row-major).
+/// The active nodes' quantities the stiffness needs (all in active-set order; `compliance` the
+/// 3m × 3m G_AA, column-major, block (r, s) = Gᵣₛ).
 struct ActiveNodes<'a> {
     set: &'a [usize],
     normals: &'a [Vector3<f64>],
@@ -609,7 +753,7 @@ struct ActiveNodes<'a> {
     lambda: &'a [f64],
     displacement_mm: &'a [Vector3<f64>],
     tangents: &'a [Vector3<f64>],
-    blocks: &'a [Matrix3<f64>],
+    compliance: &'a [f64],
     /// A general head's Wᵢ and ∂(Wᵢuᵢ)/∂c at fixed uᵢ (both empty for the sphere, whose
     /// Wᵢ = Pᵢ/ρᵢ and ∂(Pᵢuᵢ/ρᵢ)/∂c are written out).
     curvature: &'a [Matrix3<f64>],
@@ -622,15 +766,17 @@ struct ActiveNodes<'a> {
 ///   K = Σᵢ tᵢΛᵢᵀ + Σᵢ λᵢ[ −Pᵢ/ρᵢ + ((nᵢ·uᵢ)Pᵢ + nᵢ(Pᵢuᵢ)ᵀ + (Pᵢuᵢ)nᵢᵀ)/ρᵢ² + Pᵢ(Σⱼ Gᵢⱼnⱼ Λⱼᵀ − Mᵢ)/ρᵢ ].
 /// A general head replaces Pᵢ/ρᵢ by Wᵢ and the ρᵢ⁻² term by ∂(Wᵢuᵢ)/∂c (docs/MODEL.md §16):
 ///   Mᵢ = Σⱼ Gᵢⱼ Wⱼ λⱼ,  hᵢ = Wᵢuᵢ + Mᵢᵀnᵢ,  K = Σᵢ tᵢΛᵢᵀ + Σᵢ λᵢ[ −Wᵢ + ∂(Wᵢuᵢ)/∂c + Wᵢ(Σⱼ Gᵢⱼnⱼ Λⱼᵀ − Mᵢ) ].
-fn head_stiffness(lcp: &Lcp, a: &ActiveNodes) -> Result<(Vec<Vector3<f64>>, Matrix3<f64>), ContactError> {
+/// Both sums over j are dense products with the 3m × 3m G_AA: M = G_AA [Pⱼλⱼ/ρⱼ]ⱼ (or [Wⱼλⱼ]ⱼ) and
+/// [Σⱼ Gᵢⱼnⱼ Λⱼᵀ]ᵢ = G_AA [nⱼΛⱼᵀ]ⱼ, each right factor a 3m × 3 stack of 3 × 3 blocks. `factor` is the
+/// Cholesky factor of D_AA (none only for an empty set).
+fn head_stiffness(factor: Option<&DelassusFactor>, a: &ActiveNodes) -> (Vec<Vector3<f64>>, Matrix3<f64>) {
     let m = a.set.len();
     let (normals, distances_mm, lambda, displacement_mm) = (a.normals, a.distances_mm, a.lambda, a.displacement_mm);
-    let block = |r: usize, s: usize| &a.blocks[r * m + s];
     let mut dforce_dcentre = vec![Vector3::zeros(); m];
     let mut stiffness = Matrix3::zeros();
-    if m == 0 {
-        return Ok((dforce_dcentre, stiffness));
-    }
+    let Some(factor) = factor.filter(|_| m > 0) else {
+        return (dforce_dcentre, stiffness);
+    };
     let general = !a.curvature.is_empty();
     let p: Vec<Matrix3<f64>> = normals.iter().map(projector).collect();
     let weighted_p: Vec<Matrix3<f64>> = if general {
@@ -638,22 +784,24 @@ fn head_stiffness(lcp: &Lcp, a: &ActiveNodes) -> Result<(Vec<Vector3<f64>>, Matr
     } else {
         (0..m).map(|s| p[s] * (lambda[s] / distances_mm[s])).collect()
     };
-    let mmat: Vec<Matrix3<f64>> = (0..m).map(|r| (0..m).map(|s| block(r, s) * weighted_p[s]).sum()).collect();
+    let stacked_weighted_p = Mat::<f64>::from_fn(3 * m, 3, |i, q| weighted_p[i / 3][(i % 3, q)]);
+    let mmat_stack = compliance_times(a.compliance, &stacked_weighted_p);
+    let mmat: Vec<Matrix3<f64>> = (0..m).map(|r| row_block(&mmat_stack, r)).collect();
     let rhs = Mat::<f64>::from_fn(m, 3, |r, q| {
         let wu = if general { a.curvature[r] * displacement_mm[r] } else { (p[r] * displacement_mm[r]) / distances_mm[r] };
         let h = wu + mmat[r].transpose() * normals[r];
         normals[r][q] + h[q]
     });
-    let big_lambda = lcp.factor(a.set)?.solve(&rhs);
+    let big_lambda = factor.solve(&rhs);
     for r in 0..m {
         dforce_dcentre[r] = Vector3::new(big_lambda[(r, 0)], big_lambda[(r, 1)], big_lambda[(r, 2)]);
     }
-    let gn: Vec<Vector3<f64>> = (0..m * m).map(|rs| block(rs / m, rs % m) * normals[rs % m]).collect();
+    let stacked_n_lambda = Mat::<f64>::from_fn(3 * m, 3, |i, q| normals[i / 3][i % 3] * dforce_dcentre[i / 3][q]);
+    let gn_lambda = compliance_times(a.compliance, &stacked_n_lambda);
     for r in 0..m {
         let (n, u, rho, l) = (normals[r], displacement_mm[r], distances_mm[r], lambda[r]);
         let pu = p[r] * u;
-        let du_dc: Matrix3<f64> =
-            (0..m).map(|s| gn[r * m + s] * dforce_dcentre[s].transpose()).sum::<Matrix3<f64>>() - mmat[r];
+        let du_dc: Matrix3<f64> = row_block(&gn_lambda, r) - mmat[r];
         stiffness += a.tangents[r] * dforce_dcentre[r].transpose();
         if general {
             let w = a.curvature[r];
@@ -665,7 +813,7 @@ fn head_stiffness(lcp: &Lcp, a: &ActiveNodes) -> Result<(Vec<Vector3<f64>>, Matr
             + p[r] * du_dc / rho)
             * l;
     }
-    Ok((dforce_dcentre, stiffness))
+    (dforce_dcentre, stiffness)
 }
 
 /// Candidates outside `set` that penetrate the head by more than `tolerance_mm` (gaps `g`).
@@ -684,12 +832,20 @@ struct Lcp<'c> {
     normals: &'c [Vector3<f64>],
     gap0: &'c [f64],
     columns: Vec<Option<Vec<f64>>>,
+    /// G₍candidates, set₎ as workspace by this and earlier solves.
+    workspace: &'c mut ContactWorkspace,
 }
 
-impl Lcp<'_> {
+impl<'c> Lcp<'c> {
+    fn new(cands: &'c Candidates, workspace: &'c mut ContactWorkspace) -> Self {
+        Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()], workspace }
+    }
+
     /// Ensures the compliance and Delassus columns of `set`. A batch of solves costs far less
     /// per column than single solves (the factor is read once per batch), so when compliance
     /// columns are missing, the 1-ring of the set comes with them: where the patch grows next.
+    /// The new columns come from G₍candidates, set₎ held in [`ContactWorkspace`]:
+    /// wₘ = Σ_d (Gₘⱼ)₍·d₎ nₖ,d at each candidate m, then Dₘₖ = nₘ · wₘ.
     fn prepare(&mut self, compliance: &mut SurfaceCompliance, set: &[usize], pos_of: &[usize]) {
         let surface = compliance.surface;
         let mut need: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
@@ -699,48 +855,37 @@ impl Lcp<'_> {
             need.extend(ring);
         }
         compliance.ensure(&need);
-        let n3 = 3 * surface.len();
+        let set_nodes: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
+        self.workspace.cover(compliance, self.candidates, &set_nodes);
+        let slots: Vec<usize> = self.candidates.iter().map(|&i| 3 * self.workspace.row(i)).collect();
         for &k in set {
             if self.columns[k].is_some() {
                 continue;
             }
-            // w = G₍·ⱼ₎ nₖ over the whole surface, then Dₘₖ = nₘ · w at each candidate.
-            let col = compliance.column(self.candidates[k]);
             let nk = self.normals[k];
-            let column: Vec<f64> = self
-                .candidates
-                .iter()
-                .zip(self.normals)
-                .map(|(&i, nm)| {
-                    let mut w = [0.0; 3];
-                    for (d, nkd) in nk.iter().enumerate() {
-                        let base = d * n3 + 3 * i;
-                        for (q, wq) in w.iter_mut().enumerate() {
-                            *wq += col[base + q] * nkd;
-                        }
-                    }
-                    nm[0] * w[0] + nm[1] * w[1] + nm[2] * w[2]
-                })
-                .collect();
+            let [g0, g1, g2] = self.workspace.columns_of(self.candidates[k]);
+            let w = |q: usize| 0.0 + g0[q] * nk[0] + g1[q] * nk[1] + g2[q] * nk[2];
+            let column = self.normals.iter().zip(&slots).map(|(nm, &at)| nm[0] * w(at) + nm[1] * w(at + 1) + nm[2] * w(at + 2)).collect();
             self.columns[k] = Some(column);
         }
     }
 
     /// Cholesky factor of D restricted to `set` (dense, faer).
-    fn factor(&self, set: &[usize]) -> Result<faer::linalg::solvers::Llt<f64>, ContactError> {
+    fn factor(&self, set: &[usize]) -> Result<DelassusFactor, ContactError> {
         let m = set.len();
-        let d = Mat::<f64>::from_fn(m, m, |r, s| self.columns[set[s]].as_ref().expect("prepared")[set[r]]);
-        d.llt(faer::Side::Lower).map_err(|_| ContactError::Singular)
+        DelassusFactor::new(Mat::<f64>::from_fn(m, m, |r, s| self.columns[set[s]].as_ref().expect("prepared")[set[r]]))
     }
 
-    /// λ on `set` with every node of the set closed: D_AA λ = −g⁰_A.
-    fn solve_on(&self, set: &[usize]) -> Result<Vec<f64>, ContactError> {
+    /// λ on `set` with every node of the set closed: D_AA λ = −g⁰_A, and the factor of D_AA
+    /// (none for an empty set).
+    fn solve_on(&self, set: &[usize]) -> Result<(Vec<f64>, Option<DelassusFactor>), ContactError> {
         if set.is_empty() {
-            return Ok(Vec::new());
+            return Ok((Vec::new(), None));
         }
         let rhs = Mat::<f64>::from_fn(set.len(), 1, |r, _| -self.gap0[set[r]]);
-        let z = self.factor(set)?.solve(&rhs);
-        Ok((0..set.len()).map(|r| z[(r, 0)]).collect())
+        let factor = self.factor(set)?;
+        let z = factor.solve(&rhs);
+        Ok(((0..set.len()).map(|r| z[(r, 0)]).collect(), Some(factor)))
     }
 
     /// Gaps of every candidate, g = g⁰ + D λ (λ on `set`).
@@ -960,6 +1105,62 @@ mod tests {
         assert!(rel(m.force_on_head_n().norm(), sphere.force_on_head_n().norm()) < 0.005);
         assert!(rel(peak(&m), peak(&sphere)) < 0.005, "peak {} vs {}", peak(&m), peak(&sphere));
         assert!(rel(area(&m), area(&sphere)) < 0.02, "area {} vs {}", area(&m), area(&sphere));
+    }
+
+    /// The state of the LCP on every candidate within `margin_mm`, without the working margin.
+    fn state_on_all_candidates(compliance: &mut SurfaceCompliance, centre: Vector3<f64>, margin_mm: f64) -> ContactState {
+        let cands = Candidates::find(compliance.surface, centre, 40.0, margin_mm);
+        let mut workspace = ContactWorkspace::new();
+        let mut lcp = Lcp::new(&cands, &mut workspace);
+        let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, &[], 1e-10).unwrap();
+        assemble_state(compliance, &mut lcp, &cands, solution, centre, 40.0, Geometry::Sphere).unwrap()
+    }
+
+    /// The working margin (2.5 × the deepest rigid penetration) leaves out only nodes that stay
+    /// open: the same active set as the LCP on every node within the 0.5 mm margin, and forces and
+    /// stiffness equal to round-off (1e-12 relative: the same linear system on the same set, the
+    /// Delassus entries computed the same way).
+    #[test]
+    fn the_working_margin_changes_no_contact() {
+        let block = Block::new();
+        let mut compliance = block.compliance();
+        for depth in [0.01, 0.05, 0.12] {
+            let centre = Vector3::new(4.1, 3.9, 3.0 + 40.0 - depth);
+            let narrowed = pressed_state(&mut compliance, centre);
+            let full = state_on_all_candidates(&mut compliance, centre, 0.5);
+            assert_eq!(narrowed.active, full.active, "depth {depth}");
+            let scale = full.node_force_n.iter().copied().fold(0.0, f64::max);
+            for (a, b) in narrowed.node_force_n.iter().zip(&full.node_force_n) {
+                assert!((a - b).abs() <= 1e-12 * scale, "depth {depth}: {a} vs {b}");
+            }
+            let k = full.stiffness_n_per_mm();
+            assert!((narrowed.stiffness_n_per_mm() - k).norm() <= 1e-12 * k.norm(), "depth {depth}");
+        }
+    }
+
+    /// Solves through one workspace (compliance held from earlier solves, a repeated centre answered
+    /// by the last state) give what a fresh solve gives, bit for bit: the held values are copies.
+    #[test]
+    fn a_workspace_changes_no_bit_of_a_solve() {
+        let block = Block::new();
+        let mut compliance = block.compliance();
+        let mut workspace = ContactWorkspace::new();
+        let head = HeadShape::Sphere { radius_mm: 40.0 };
+        let pose = HeadPose { shape: &head, head_to_glenoid: Rotation3::identity() };
+        let settings = ContactSettings::default();
+        let centres = [(4.1, 3.9, 0.05), (4.3, 3.8, 0.06), (4.3, 3.8, 0.06), (3.2, 4.6, 0.04), (4.1, 3.9, 0.05)];
+        let mut warm = Vec::new();
+        for (x, y, depth) in centres {
+            let centre = Vector3::new(x, y, 3.0 + 40.0 - depth);
+            let reused = solve_contact_on_with(&mut compliance, &mut workspace, centre, &pose, &warm, &settings).unwrap();
+            let fresh = pressed_state(&mut compliance, centre);
+            assert_eq!(reused.active, fresh.active);
+            assert_eq!(reused.node_force_n, fresh.node_force_n);
+            assert_eq!(reused.stiffness_n_per_mm(), fresh.stiffness_n_per_mm());
+            assert_eq!(reused.energy_gradient_n, fresh.energy_gradient_n);
+            warm = reused.active.clone();
+        }
+        assert_eq!(workspace.repeated_solves, 1, "the third centre repeats the second");
     }
 
     #[test]

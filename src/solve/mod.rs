@@ -15,7 +15,7 @@
 
 use nalgebra::{Rotation3, Vector3};
 
-use crate::contact::{solve_contact_on, ContactError, ContactSettings, ContactState, HeadPose, HeadShape, SurfaceCompliance};
+use crate::contact::{solve_contact_on_with, ContactError, ContactSettings, ContactState, ContactWorkspace, HeadPose, HeadShape, SurfaceCompliance};
 
 pub mod newton;
 pub mod pose;
@@ -51,6 +51,8 @@ const HEAD_FALLBACK_STEP_MM: f64 = 0.05;
 /// The head under a force applied at its centre: r(c) = F − ∇E(c) (glenoid frame).
 struct HeadProblem<'a, 'c> {
     compliance: &'a mut SurfaceCompliance<'c>,
+    /// The compliance among the nodes of earlier evaluations, reused by the next.
+    workspace: ContactWorkspace,
     head: &'a HeadPose<'a>,
     applied_force_n: Vector3<f64>,
     warm_active: &'a [usize],
@@ -63,7 +65,7 @@ impl NewtonProblem<3> for HeadProblem<'_, '_> {
 
     fn evaluate(&mut self, c: &Vector3<f64>, previous: Option<&ContactState>) -> Result<Evaluation<3, ContactState>, ContactError> {
         let warm = previous.map_or(self.warm_active, |s| &s.active);
-        let state = solve_contact_on(self.compliance, *c, self.head, warm, self.contact_settings)?;
+        let state = solve_contact_on_with(self.compliance, &mut self.workspace, *c, self.head, warm, self.contact_settings)?;
         Ok(Evaluation {
             residual: self.applied_force_n + state.force_on_head_n(),
             // Fewer than three contact nodes cannot hold the head in three directions.
@@ -116,7 +118,7 @@ pub fn solve_head_equilibrium_on(
     contact_settings: &ContactSettings,
     settings: &NewtonSettings,
 ) -> Result<(ContactState, NewtonRecord), SolveError> {
-    let mut problem = HeadProblem { compliance, head, applied_force_n, warm_active, contact_settings };
+    let mut problem = HeadProblem { compliance, workspace: ContactWorkspace::new(), head, applied_force_n, warm_active, contact_settings };
     match newton::solve(&mut problem, initial_centre_mm, settings, NewtonControl::default()) {
         Ok(s) => Ok((s.evaluation.data, s.record)),
         Err(NewtonError::Problem(e)) => Err(e.into()),

@@ -27,7 +27,10 @@ use std::time::Instant;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::contact::{solve_contact_on, solve_foundation_contact_on, ContactError, ContactSettings, ContactState, HeadPose, HeadShape, SurfaceCompliance};
+use crate::contact::{
+    solve_contact_on_with, solve_foundation_contact_on, ContactError, ContactSettings, ContactState, ContactWorkspace, HeadPose, HeadShape,
+    SurfaceCompliance,
+};
 use crate::geometry::frames::GlenoidFrame;
 use crate::geometry::ArmPose;
 use crate::muscle::arm_load::{self, ArmLoads, ExternalLoads};
@@ -221,13 +224,14 @@ pub fn evaluate_pose(
     warm_active: &[usize],
     contact_settings: &ContactSettings,
 ) -> Result<PoseEvaluation, PoseError> {
-    evaluate_pose_with(input, compliance, head_centre_mm, warm_active, contact_settings, ContactModel::Elastic)
+    evaluate_pose_with(input, compliance, &mut ContactWorkspace::new(), head_centre_mm, warm_active, contact_settings, ContactModel::Elastic)
 }
 
 /// [`evaluate_pose`] with the contact of `model`.
 fn evaluate_pose_with(
     input: &PoseInput,
     compliance: &mut SurfaceCompliance,
+    workspace: &mut ContactWorkspace,
     head_centre_mm: Vector3<f64>,
     warm_active: &[usize],
     contact_settings: &ContactSettings,
@@ -238,7 +242,7 @@ fn evaluate_pose_with(
     let t_contact = Instant::now();
     let c_glenoid = input.frame.point_to_glenoid(c);
     let contact = match model {
-        ContactModel::Elastic => solve_contact_on(compliance, c_glenoid, &input.head, warm_active, contact_settings)?,
+        ContactModel::Elastic => solve_contact_on_with(compliance, workspace, c_glenoid, &input.head, warm_active, contact_settings)?,
         ContactModel::Foundation { modulus_n_per_mm3 } => {
             solve_foundation_contact_on(compliance.surface(), c_glenoid, &input.head, modulus_n_per_mm3)
         }
@@ -380,6 +384,7 @@ impl PoseProfile {
 struct PoseProblem<'a, 'c> {
     input: &'a PoseInput<'a>,
     compliance: &'a mut SurfaceCompliance<'c>,
+    workspace: &'a mut ContactWorkspace,
     /// Contact active set the first evaluation of a run starts from.
     warm_active: Vec<usize>,
     contact_settings: &'a ContactSettings,
@@ -393,10 +398,12 @@ impl NewtonProblem<3> for PoseProblem<'_, '_> {
 
     fn evaluate(&mut self, c: &Vector3<f64>, previous: Option<&PoseEvaluation>) -> Result<Evaluation<3, PoseEvaluation>, PoseError> {
         let warm = previous.map_or(&self.warm_active, |e| &e.contact.active);
-        let e = evaluate_pose_with(self.input, self.compliance, *c, warm, self.contact_settings, self.model)?;
+        let repeated_before = self.workspace.repeated_solves;
+        let e = evaluate_pose_with(self.input, self.compliance, self.workspace, *c, warm, self.contact_settings, self.model)?;
         if self.model == ContactModel::Elastic {
             self.profile.evaluations += 1;
-            self.profile.contact_solves += 1;
+            // A contact at the head centre of the last solve is its answer again, not a solve.
+            self.profile.contact_solves += usize::from(self.workspace.repeated_solves == repeated_before);
         } else {
             self.profile.predictor_evaluations += 1;
         }
@@ -502,11 +509,14 @@ pub fn unsolved_record() -> NewtonRecord {
 /// contact set `warm_active`. Returns the last evaluation and the record;
 /// `record.converged` says whether it is a solution. `control` carries the stop flag and
 /// whether to retry once from the seating predictor. What the pose spent is added to
-/// `profile` (its wall time included).
+/// `profile` (its wall time included). `workspace` holds the compliance among the contact
+/// nodes of earlier solves (of this pose and, if the caller keeps it, of the poses before): it
+/// saves memory traffic and changes no result.
 #[allow(clippy::too_many_arguments)]
 pub fn solve_pose(
     input: &PoseInput,
     compliance: &mut SurfaceCompliance,
+    workspace: &mut ContactWorkspace,
     start_mm: Vector3<f64>,
     warm_active: &[usize],
     contact_settings: &ContactSettings,
@@ -517,8 +527,15 @@ pub fn solve_pose(
     let t0 = Instant::now();
     let (blocks0, compliance_s0) = (compliance.blocks_built, compliance.solve_s);
     let mut newton_run = |input: &PoseInput, start: Vector3<f64>, warm: &[usize], profile: &mut PoseProfile| {
-        let mut problem =
-            PoseProblem { input, compliance: &mut *compliance, warm_active: warm.to_vec(), contact_settings, profile, model: ContactModel::Elastic };
+        let mut problem = PoseProblem {
+            input,
+            compliance: &mut *compliance,
+            workspace: &mut *workspace,
+            warm_active: warm.to_vec(),
+            contact_settings,
+            profile,
+            model: ContactModel::Elastic,
+        };
         newton::solve(&mut problem, start, settings, control)
     };
     let outcome = solve_under_stability(input, start_mm, warm_active, profile, &mut newton_run);
@@ -562,10 +579,13 @@ pub fn foundation_predictor(
     };
     // Retried once from the rigid seat, as the exact solve is: foundation evaluations are cheap.
     let control = NewtonControl { cancel, retry: newton::Retry::OnceFromRestart };
+    // The foundation needs no compliance: its workspace stays empty.
+    let mut unused_workspace = ContactWorkspace::new();
     let mut newton_run = |input: &PoseInput, start: Vector3<f64>, warm: &[usize], profile: &mut PoseProfile| {
         let mut problem = PoseProblem {
             input,
             compliance: &mut *compliance,
+            workspace: &mut unused_workspace,
             warm_active: warm.to_vec(),
             contact_settings: &contact_settings,
             profile,

@@ -23,7 +23,7 @@ use std::time::Instant;
 use nalgebra::{Rotation3, Vector3};
 use serde::Serialize;
 
-use crate::contact::{foundation_modulus_n_per_mm3, ArticularSurface, ContactSettings, HeadPose, HeadShape, SurfaceCompliance};
+use crate::contact::{foundation_modulus_n_per_mm3, ArticularSurface, ContactSettings, ContactWorkspace, HeadPose, HeadShape, SurfaceCompliance};
 use crate::fe::Material;
 use crate::geometry::{ArmPose, GlenoidFrame, HumeralCut, Kinematics, GRAVITY_M_PER_S2};
 use crate::geometry::frames::scapula_mesh_vertex_from_tsm;
@@ -553,6 +553,8 @@ pub fn run_abduction_on(
     };
     let unit_names: Vec<String> = setup.units.iter().map(|u| u.name.clone()).collect();
     let mut compliance = prepared.compliance();
+    // The compliance among the contact nodes, carried from pose to pose (docs: ContactWorkspace).
+    let mut workspace = ContactWorkspace::new();
     let seated = setup.frame.seated_head_centre_mm(head_radius_mm);
     let t_sweep = Instant::now();
     // The foundation predictor (needs the layer's thickness: generated implants only) and the
@@ -649,7 +651,7 @@ pub fn run_abduction_on(
             }
             let solve_control = NewtonControl { cancel: control.cancel, retry: Retry::OnceFromRestart };
             let outcome =
-                solve_pose(&input, &mut compliance, pose_start, &pose_warm, &contact_settings, &newton, solve_control, &mut profile);
+                solve_pose(&input, &mut compliance, &mut workspace, pose_start, &pose_warm, &contact_settings, &newton, solve_control, &mut profile);
             profile.wall_s = t_pose.elapsed().as_secs_f64();
             if matches!(outcome, Err(PoseError::Cancelled)) {
                 return Err(StudyError::Cancelled);

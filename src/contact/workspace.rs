@@ -1,0 +1,161 @@
+//! What a run of contact solves (a pose's Newton iterates, a sweep's poses) keeps for the next
+//! solve: the compliance among its nodes gathered into compact dense columns, and the last answer.
+//!
+//! A contact solve needs G₍candidates, active₎: the Delassus columns Dₘₖ = nₘᵀ Gₘⱼ nₖ over every
+//! candidate, and G_AA for the state and stiffness. Read from the store, each such block is a few
+//! doubles out of a column as long as the whole surface, so one solve touches tens of megabytes
+//! scattered through memory. The candidates and active nodes of the next Newton iterate, and of the
+//! next pose of a sweep, are nearly the same nodes, so [`ContactWorkspace`] keeps the blocks among
+//! them in dense columns and gathers from the store ([`SurfaceCompliance::gather`]) only the rows and
+//! columns it does not hold yet. The values are copies, and a solve repeated at the same head centre
+//! (the patch margin's next round starts where the last one converged) is answered by the last
+//! state, which the LCP's unique solution would reproduce: what a solve returns does not depend on
+//! what was held before, so results do not depend on the order of solves.
+
+use nalgebra::{Rotation3, Vector3};
+
+use super::{ContactSettings, ContactState, SurfaceCompliance};
+
+/// Held rows or columns beyond this multiple of those asked for (plus [`SLACK_NODES`]) make the
+/// next gather start afresh, so that a sweep whose patch travels does not drag every node it passed.
+const KEEP_FACTOR: usize = 2;
+const SLACK_NODES: usize = 256;
+
+/// What identifies a contact solve's answer: the head centre, shape (by address) and orientation,
+/// and the settings (all compared bit for bit).
+#[derive(Clone, PartialEq)]
+pub(super) struct SolveKey {
+    pub centre_mm: Vector3<f64>,
+    pub shape: usize,
+    pub radius_mm: f64,
+    pub orientation: Rotation3<f64>,
+    pub margin_mm: f64,
+    pub gap_tolerance_mm: f64,
+}
+
+impl SolveKey {
+    pub fn new(centre_mm: Vector3<f64>, shape: usize, radius_mm: f64, orientation: Rotation3<f64>, settings: &ContactSettings) -> Self {
+        Self { centre_mm, shape, radius_mm, orientation, margin_mm: settings.candidate_margin_mm, gap_tolerance_mm: settings.gap_tolerance_mm }
+    }
+}
+
+/// Compliance blocks G₍rows, columns₎ among surface nodes held as dense columns, and the last solve.
+#[derive(Default)]
+pub struct ContactWorkspace {
+    /// Surface nodes of the rows and of the columns held, in the order they came.
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    /// Slot of each surface node among `rows` / `cols` (`usize::MAX` if not held).
+    row_of: Vec<usize>,
+    col_of: Vec<usize>,
+    /// Per held column node j and direction d: (G_{rows[r], j})ₖd at 3r + k.
+    columns: Vec<[Vec<f64>; 3]>,
+    /// The nodes of the last [`Self::square`] and its answer (column-major): a Newton run's
+    /// iterates mostly keep their active set.
+    square_nodes: Vec<usize>,
+    square: Vec<f64>,
+    /// The last solve and its answer.
+    last_solve: Option<(SolveKey, ContactState)>,
+    /// Solves answered by the last state (no LCP solved).
+    pub repeated_solves: usize,
+}
+
+impl ContactWorkspace {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn clear(&mut self, n_surface: usize) {
+        self.rows.clear();
+        self.cols.clear();
+        self.columns.clear();
+        self.square_nodes.clear();
+        self.square.clear();
+        self.row_of = vec![usize::MAX; n_surface];
+        self.col_of = vec![usize::MAX; n_surface];
+    }
+
+    /// The last answer if the solve `key` is the last one again.
+    pub(super) fn repeated(&mut self, key: &SolveKey) -> Option<ContactState> {
+        let state = self.last_solve.as_ref().filter(|(last, _)| last == key).map(|(_, state)| state.clone());
+        self.repeated_solves += usize::from(state.is_some());
+        state
+    }
+
+    pub(super) fn remember(&mut self, key: SolveKey, state: &ContactState) {
+        self.last_solve = Some((key, state.clone()));
+    }
+
+    /// Makes sure G₍rows, cols₎ is held. The columns of `cols` must have been ensured in
+    /// `compliance` (the held columns were, when they came).
+    pub(super) fn cover(&mut self, compliance: &SurfaceCompliance, rows: &[usize], cols: &[usize]) {
+        let n_surface = compliance.surface().len();
+        if self.row_of.len() != n_surface {
+            self.clear(n_surface);
+        }
+        let missing = |of: &[usize], nodes: &[usize]| -> Vec<usize> {
+            let mut m: Vec<usize> = nodes.iter().copied().filter(|&j| of[j] == usize::MAX).collect();
+            m.sort_unstable();
+            m.dedup();
+            m
+        };
+        let (mut new_rows, mut new_cols) = (missing(&self.row_of, rows), missing(&self.col_of, cols));
+        if new_rows.is_empty() && new_cols.is_empty() {
+            return;
+        }
+        if self.rows.len() + new_rows.len() > KEEP_FACTOR * rows.len() + SLACK_NODES
+            || self.cols.len() + new_cols.len() > KEEP_FACTOR * cols.len() + SLACK_NODES
+        {
+            self.clear(n_surface);
+            (new_rows, new_cols) = (missing(&self.row_of, rows), missing(&self.col_of, cols));
+        }
+        if !new_rows.is_empty() && !self.cols.is_empty() {
+            let g = compliance.gather(&new_rows, &self.cols);
+            for (s, column) in self.columns.iter_mut().enumerate() {
+                for (d, part) in column.iter_mut().enumerate() {
+                    part.extend_from_slice(g.col_as_slice(3 * s + d));
+                }
+            }
+        }
+        for &i in &new_rows {
+            self.row_of[i] = self.rows.len();
+            self.rows.push(i);
+        }
+        if !new_cols.is_empty() {
+            let g = compliance.gather(&self.rows, &new_cols);
+            for (s, &j) in new_cols.iter().enumerate() {
+                self.col_of[j] = self.cols.len();
+                self.cols.push(j);
+                self.columns.push(std::array::from_fn(|d| g.col_as_slice(3 * s + d).to_vec()));
+            }
+        }
+    }
+
+    /// Slot of surface node i among the held rows (`cover` must have held it).
+    pub(super) fn row(&self, i: usize) -> usize {
+        self.row_of[i]
+    }
+
+    /// The three columns of node j (d = 0, 1, 2), each over the held rows (3 per row).
+    pub(super) fn columns_of(&self, j: usize) -> &[Vec<f64>; 3] {
+        &self.columns[self.col_of[j]]
+    }
+
+    /// G among `nodes` (held as rows and columns) as one 3m × 3m column-major matrix, block
+    /// (r, s) = G_{nodes[r], nodes[s]}: entry (3r + k, 3s + d) at (3s + d)·3m + 3r + k.
+    pub(super) fn square(&mut self, nodes: &[usize]) -> &[f64] {
+        if self.square_nodes != nodes {
+            self.square_nodes = nodes.to_vec();
+            let slots: Vec<usize> = nodes.iter().map(|&i| 3 * self.row_of[i]).collect();
+            self.square.clear();
+            for &j in nodes {
+                for part in &self.columns[self.col_of[j]] {
+                    for &slot in &slots {
+                        self.square.extend_from_slice(&part[slot..slot + 3]);
+                    }
+                }
+            }
+        }
+        &self.square
+    }
+}
