@@ -857,15 +857,23 @@ impl<'c> Lcp<'c> {
         compliance.ensure(&need);
         let set_nodes: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
         self.workspace.cover(compliance, self.candidates, &set_nodes);
-        let slots: Vec<usize> = self.candidates.iter().map(|&i| 3 * self.workspace.row(i)).collect();
+        let slots: Vec<usize> = self.candidates.iter().map(|&i| 9 * self.workspace.row(i)).collect();
         for &k in set {
             if self.columns[k].is_some() {
                 continue;
             }
             let nk = self.normals[k];
-            let [g0, g1, g2] = self.workspace.columns_of(self.candidates[k]);
-            let w = |q: usize| 0.0 + g0[q] * nk[0] + g1[q] * nk[1] + g2[q] * nk[2];
-            let column = self.normals.iter().zip(&slots).map(|(nm, &at)| nm[0] * w(at) + nm[1] * w(at + 1) + nm[2] * w(at + 2)).collect();
+            let blocks = self.workspace.blocks_of(self.candidates[k]);
+            let column = self
+                .normals
+                .iter()
+                .zip(&slots)
+                .map(|(nm, &at)| {
+                    let b: &[f64; 9] = blocks[at..at + 9].try_into().expect("a 3 × 3 block");
+                    let w = |q: usize| 0.0 + b[q] * nk[0] + b[3 + q] * nk[1] + b[6 + q] * nk[2];
+                    nm[0] * w(0) + nm[1] * w(1) + nm[2] * w(2)
+                })
+                .collect();
             self.columns[k] = Some(column);
         }
     }

@@ -48,8 +48,9 @@ pub struct ContactWorkspace {
     /// Slot of each surface node among `rows` / `cols` (`usize::MAX` if not held).
     row_of: Vec<usize>,
     col_of: Vec<usize>,
-    /// Per held column node j and direction d: (G_{rows[r], j})ₖd at 3r + k.
-    columns: Vec<[Vec<f64>; 3]>,
+    /// Per held column node j: the blocks G_{rows[r], j} one after the other, (G_{rows[r], j})ₖd at
+    /// 9r + 3d + k (a candidate's block is 9 neighbouring numbers).
+    columns: Vec<Vec<f64>>,
     /// The nodes of the last [`Self::square`] and its answer (column-major): a Newton run's
     /// iterates mostly keep their active set.
     square_nodes: Vec<usize>,
@@ -112,9 +113,7 @@ impl ContactWorkspace {
         if !new_rows.is_empty() && !self.cols.is_empty() {
             let g = compliance.gather(&new_rows, &self.cols);
             for (s, column) in self.columns.iter_mut().enumerate() {
-                for (d, part) in column.iter_mut().enumerate() {
-                    part.extend_from_slice(g.col_as_slice(3 * s + d));
-                }
+                append_blocks(column, &g, s, new_rows.len());
             }
         }
         for &i in &new_rows {
@@ -126,7 +125,9 @@ impl ContactWorkspace {
             for (s, &j) in new_cols.iter().enumerate() {
                 self.col_of[j] = self.cols.len();
                 self.cols.push(j);
-                self.columns.push(std::array::from_fn(|d| g.col_as_slice(3 * s + d).to_vec()));
+                let mut column = Vec::with_capacity(9 * self.rows.len());
+                append_blocks(&mut column, &g, s, self.rows.len());
+                self.columns.push(column);
             }
         }
     }
@@ -136,8 +137,8 @@ impl ContactWorkspace {
         self.row_of[i]
     }
 
-    /// The three columns of node j (d = 0, 1, 2), each over the held rows (3 per row).
-    pub(super) fn columns_of(&self, j: usize) -> &[Vec<f64>; 3] {
+    /// The blocks G_{rows[r], j} of column node j over the held rows ((G)ₖd at 9r + 3d + k).
+    pub(super) fn blocks_of(&self, j: usize) -> &[f64] {
         &self.columns[self.col_of[j]]
     }
 
@@ -146,16 +147,28 @@ impl ContactWorkspace {
     pub(super) fn square(&mut self, nodes: &[usize]) -> &[f64] {
         if self.square_nodes != nodes {
             self.square_nodes = nodes.to_vec();
-            let slots: Vec<usize> = nodes.iter().map(|&i| 3 * self.row_of[i]).collect();
+            let slots: Vec<usize> = nodes.iter().map(|&i| 9 * self.row_of[i]).collect();
             self.square.clear();
             for &j in nodes {
-                for part in &self.columns[self.col_of[j]] {
+                let column = &self.columns[self.col_of[j]];
+                for d in 0..3 {
                     for &slot in &slots {
-                        self.square.extend_from_slice(&part[slot..slot + 3]);
+                        self.square.extend_from_slice(&column[slot + 3 * d..slot + 3 * d + 3]);
                     }
                 }
             }
         }
         &self.square
+    }
+}
+
+/// Appends the blocks of column s of a gathered 3r × 3c matrix `g` (its `rows` rows) to `column`,
+/// block after block: (G)ₖd of row r at 9r + 3d + k.
+fn append_blocks(column: &mut Vec<f64>, g: &faer::Mat<f64>, s: usize, rows: usize) {
+    let parts: [&[f64]; 3] = std::array::from_fn(|d| g.col_as_slice(3 * s + d));
+    for r in 0..rows {
+        for part in parts {
+            column.extend_from_slice(&part[3 * r..3 * r + 3]);
+        }
     }
 }
