@@ -45,6 +45,7 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use crate::mesh::GlenoidMesh;
 
 
+
 /// The articular surface of the mesh: the nodes that can touch the head.
 #[derive(Debug, Clone)]
 pub struct ArticularSurface {
@@ -657,15 +658,26 @@ fn assemble_state(
         None => None,
     };
     let g_aa = lcp.workspace.square(&active);
-    let forces = Mat::<f64>::from_fn(3 * m, 1, |i, _| normals[i / 3][i % 3] * lambda[i / 3]);
-    let u = compliance_times(g_aa, &forces);
-    let displacement_mm: Vec<Vector3<f64>> = (0..m).map(|r| Vector3::new(u[(3 * r, 0)], u[(3 * r + 1, 0)], u[(3 * r + 2, 0)])).collect();
-    let energy_nmm = 0.5 * (0..m).map(|r| lambda[r] * normals[r].dot(&displacement_mm[r])).sum::<f64>();
-    // tᵢ = nᵢ + Wᵢuᵢ: the sphere's Wᵢ = Pᵢ/ρᵢ in its closed form, a general head's from its projection.
+    // With it, in the same product, Mᵢ = Σⱼ Gᵢⱼ Wⱼλⱼ of the stiffness: G_AA [f | (Wⱼλⱼ)ⱼ], Wⱼ = Pⱼ/ρⱼ on
+    // a sphere, a general head's from its projection.
     let curvature: Vec<Matrix3<f64>> = match geometry {
         Geometry::Sphere => Vec::new(),
         Geometry::General { .. } => set.iter().map(|&k| cands.projections[k].curvature_per_mm).collect(),
     };
+    let weighted_w: Vec<Matrix3<f64>> = match geometry {
+        Geometry::Sphere => (0..m).map(|s| projector(&normals[s]) * (lambda[s] / distances_mm[s])).collect(),
+        Geometry::General { .. } => (0..m).map(|s| curvature[s] * lambda[s]).collect(),
+    };
+    let right = Mat::<f64>::from_fn(3 * m, 4, |i, q| match q {
+        0 => normals[i / 3][i % 3] * lambda[i / 3],
+        _ => weighted_w[i / 3][(i % 3, q - 1)],
+    });
+    let product = compliance_times(g_aa, &right);
+    let displacement_mm: Vec<Vector3<f64>> =
+        (0..m).map(|r| Vector3::new(product[(3 * r, 0)], product[(3 * r + 1, 0)], product[(3 * r + 2, 0)])).collect();
+    let mmat: Vec<Matrix3<f64>> = (0..m).map(|r| Matrix3::from_fn(|k, q| product[(3 * r + k, q + 1)])).collect();
+    let energy_nmm = 0.5 * (0..m).map(|r| lambda[r] * normals[r].dot(&displacement_mm[r])).sum::<f64>();
+    // tᵢ = nᵢ + Wᵢuᵢ: the sphere's Wᵢ = Pᵢ/ρᵢ in its closed form, a general head's from its projection.
     let tangents: Vec<Vector3<f64>> = match geometry {
         Geometry::Sphere => (0..m).map(|r| normals[r] + projector(&normals[r]) * displacement_mm[r] / distances_mm[r]).collect(),
         Geometry::General { .. } => (0..m).map(|r| normals[r] + curvature[r] * displacement_mm[r]).collect(),
@@ -688,6 +700,7 @@ fn assemble_state(
         displacement_mm: &displacement_mm,
         tangents: &tangents,
         compliance: g_aa,
+        mmat: &mmat,
         curvature: &curvature,
         curvature_change: &curvature_change,
     };
@@ -754,6 +767,8 @@ struct ActiveNodes<'a> {
     displacement_mm: &'a [Vector3<f64>],
     tangents: &'a [Vector3<f64>],
     compliance: &'a [f64],
+    /// Mᵢ = Σⱼ Gᵢⱼ Wⱼ λⱼ (computed with the displacements).
+    mmat: &'a [Matrix3<f64>],
     /// A general head's Wᵢ and ∂(Wᵢuᵢ)/∂c at fixed uᵢ (both empty for the sphere, whose
     /// Wᵢ = Pᵢ/ρᵢ and ∂(Pᵢuᵢ/ρᵢ)/∂c are written out).
     curvature: &'a [Matrix3<f64>],
@@ -766,9 +781,9 @@ struct ActiveNodes<'a> {
 ///   K = Σᵢ tᵢΛᵢᵀ + Σᵢ λᵢ[ −Pᵢ/ρᵢ + ((nᵢ·uᵢ)Pᵢ + nᵢ(Pᵢuᵢ)ᵀ + (Pᵢuᵢ)nᵢᵀ)/ρᵢ² + Pᵢ(Σⱼ Gᵢⱼnⱼ Λⱼᵀ − Mᵢ)/ρᵢ ].
 /// A general head replaces Pᵢ/ρᵢ by Wᵢ and the ρᵢ⁻² term by ∂(Wᵢuᵢ)/∂c (docs/MODEL.md §16):
 ///   Mᵢ = Σⱼ Gᵢⱼ Wⱼ λⱼ,  hᵢ = Wᵢuᵢ + Mᵢᵀnᵢ,  K = Σᵢ tᵢΛᵢᵀ + Σᵢ λᵢ[ −Wᵢ + ∂(Wᵢuᵢ)/∂c + Wᵢ(Σⱼ Gᵢⱼnⱼ Λⱼᵀ − Mᵢ) ].
-/// Both sums over j are dense products with the 3m × 3m G_AA: M = G_AA [Pⱼλⱼ/ρⱼ]ⱼ (or [Wⱼλⱼ]ⱼ) and
-/// [Σⱼ Gᵢⱼnⱼ Λⱼᵀ]ᵢ = G_AA [nⱼΛⱼᵀ]ⱼ, each right factor a 3m × 3 stack of 3 × 3 blocks. `factor` is the
-/// Cholesky factor of D_AA (none only for an empty set).
+/// Both sums over j are dense products with the 3m × 3m G_AA: M = G_AA [Pⱼλⱼ/ρⱼ]ⱼ (or [Wⱼλⱼ]ⱼ, taken
+/// with u = G_AA f in [`assemble_state`]) and [Σⱼ Gᵢⱼnⱼ Λⱼᵀ]ᵢ = G_AA [nⱼΛⱼᵀ]ⱼ, each right factor a 3m × 3
+/// stack of 3 × 3 blocks. `factor` is the Cholesky factor of D_AA (none only for an empty set).
 fn head_stiffness(factor: Option<&DelassusFactor>, a: &ActiveNodes) -> (Vec<Vector3<f64>>, Matrix3<f64>) {
     let m = a.set.len();
     let (normals, distances_mm, lambda, displacement_mm) = (a.normals, a.distances_mm, a.lambda, a.displacement_mm);
@@ -779,14 +794,7 @@ fn head_stiffness(factor: Option<&DelassusFactor>, a: &ActiveNodes) -> (Vec<Vect
     };
     let general = !a.curvature.is_empty();
     let p: Vec<Matrix3<f64>> = normals.iter().map(projector).collect();
-    let weighted_p: Vec<Matrix3<f64>> = if general {
-        (0..m).map(|s| a.curvature[s] * lambda[s]).collect()
-    } else {
-        (0..m).map(|s| p[s] * (lambda[s] / distances_mm[s])).collect()
-    };
-    let stacked_weighted_p = Mat::<f64>::from_fn(3 * m, 3, |i, q| weighted_p[i / 3][(i % 3, q)]);
-    let mmat_stack = compliance_times(a.compliance, &stacked_weighted_p);
-    let mmat: Vec<Matrix3<f64>> = (0..m).map(|r| row_block(&mmat_stack, r)).collect();
+    let mmat = a.mmat;
     let rhs = Mat::<f64>::from_fn(m, 3, |r, q| {
         let wu = if general { a.curvature[r] * displacement_mm[r] } else { (p[r] * displacement_mm[r]) / distances_mm[r] };
         let h = wu + mmat[r].transpose() * normals[r];
@@ -858,22 +866,22 @@ impl<'c> Lcp<'c> {
         let set_nodes: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
         self.workspace.cover(compliance, self.candidates, &set_nodes);
         let slots: Vec<usize> = self.candidates.iter().map(|&i| 9 * self.workspace.row(i)).collect();
+        let mut held_order: Vec<usize> = (0..slots.len()).collect();
+        held_order.sort_unstable_by_key(|&m| slots[m]);
         for &k in set {
             if self.columns[k].is_some() {
                 continue;
             }
             let nk = self.normals[k];
             let blocks = self.workspace.blocks_of(self.candidates[k]);
-            let column = self
-                .normals
-                .iter()
-                .zip(&slots)
-                .map(|(nm, &at)| {
-                    let b: &[f64; 9] = blocks[at..at + 9].try_into().expect("a 3 × 3 block");
-                    let w = |q: usize| 0.0 + b[q] * nk[0] + b[3 + q] * nk[1] + b[6 + q] * nk[2];
-                    nm[0] * w(0) + nm[1] * w(1) + nm[2] * w(2)
-                })
-                .collect();
+            let mut column = vec![0.0; self.candidates.len()];
+            // In the order the blocks are held: one forward sweep through memory.
+            for &m in &held_order {
+                let (nm, at) = (self.normals[m], slots[m]);
+                let b: &[f64; 9] = blocks[at..at + 9].try_into().expect("a 3 × 3 block");
+                let w = |q: usize| 0.0 + b[q] * nk[0] + b[3 + q] * nk[1] + b[6 + q] * nk[2];
+                column[m] = nm[0] * w(0) + nm[1] * w(1) + nm[2] * w(2);
+            }
             self.columns[k] = Some(column);
         }
     }
