@@ -19,7 +19,10 @@
 //! (an LCP) `min ½ λᵀDλ + g⁰ᵀλ, λ ≥ 0`, solved exactly by a primal active-set method
 //! (Lawson–Hanson): no penalty parameter enters the answer. A column Gₓⱼ costs three solves
 //! with the factorised K; columns are computed only for nodes that enter the active set and
-//! are kept, so re-solving a nearby pose costs dense work on the active set only.
+//! are kept, so re-solving a nearby pose costs dense work on the active set only. That dense
+//! work reads the blocks among the candidates and the active set from a [`ContactWorkspace`]
+//! the solves of a sweep share (compact copies, gathered once), not from the store's long
+//! columns.
 //!
 //! The stored elastic energy at the solution is E(c) = ½ λᵀDλ = ½ g⁰ᵀD⁻¹g⁰ (active set A
 //! fixed). The head is loaded by the glenoid with F_head = −∇E, and by the envelope theorem
