@@ -1,5 +1,5 @@
 //! An elastic-foundation (Winkler) stand-in for the contact, used only to predict where the
-//! head goes: it needs no compliance columns, so a Newton run on it can wander over the
+//! head goes: it needs no compliance, so a Newton run on it can wander over the
 //! surface for free, and the exact contact is then solved from its answer (issue 12, part 2;
 //! docs/MODEL.md §9, Predictor).
 //!

@@ -8,7 +8,7 @@
 //! # Sharing between variants
 //! Variants whose mesh inputs agree (implant shape, mesh controls or file, material; not the
 //! head radius, version or inclination, which only move the head and the muscles) share one
-//! `PreparedImplant`: one mesh, one factorisation, one store of compliance columns. Groups
+//! `PreparedImplant`: one mesh, one factorisation, one store of compliance. Groups
 //! run side by side and the variants of a group run side by side on the same pool; a group's
 //! implant is dropped when its last variant is done.
 //!

@@ -94,7 +94,7 @@ pub struct PhaseTimes {
     pub mesh_s: f64,
     pub assembly_s: f64,
     pub factorisation_s: f64,
-    /// Solves with the factorised stiffness that build surface compliance columns.
+    /// Unit loads forward-solved with the factorised stiffness to build surface compliance.
     pub compliance_s: f64,
     /// Newton iterations on the head, including the contact LCPs (compliance excluded).
     pub newton_s: f64,
@@ -119,7 +119,7 @@ impl PreparedImplant {
         SurfaceCompliance::new(&self.body, &self.surface, &self.compliance)
     }
 
-    /// Forgets every compliance column built so far (benchmarks of a cold start).
+    /// Forgets all compliance built so far (benchmarks of a cold start).
     pub fn clear_compliance(&mut self) {
         self.compliance = ComplianceStore::new(&self.surface);
     }
@@ -290,7 +290,7 @@ pub fn run_contact_study(loaded: &LoadedScenario) -> Result<ContactStudyResult, 
     // curvature C = (0, 0, R_glenoid), so the head sits on the load line through C,
     // c = C + (R_glenoid − R_head + δ)·F/|F|, with δ half the Hertz (half-space) approach: a
     // thin layer is stiffer than a half-space, and starting shallow lets Newton grow the
-    // contact patch instead of building compliance columns for nodes that end up free.
+    // contact patch instead of building compliance for nodes that end up free.
     let approach_guess = 0.5
         * hertz_approach_mm(applied.norm(), radius, s.implant.glenoid_radius_mm, s.material.young_modulus_mpa, s.material.poisson_ratio);
     let centre_of_curvature = Vector3::new(0.0, 0.0, s.implant.glenoid_radius_mm);
