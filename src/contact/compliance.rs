@@ -42,7 +42,7 @@ use std::sync::OnceLock;
 use std::time::Instant;
 
 use faer::Mat;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Matrix3;
 use rayon::prelude::*;
 
 use std::io::{self, Read, Write};
@@ -407,75 +407,6 @@ impl<'a> SurfaceCompliance<'a> {
         Matrix3::from_column_slice(&tile_block(tile, &self.store.blocks, (a, p), (b, q)))
     }
 
-    /// The rows of later [`Self::normal_columns`] calls, grouped by block once.
-    pub fn row_layout(&self, rows: &[usize]) -> RowLayout {
-        let mut by_block: Vec<(usize, usize, usize)> =
-            rows.iter().enumerate().map(|(r, &i)| (self.store.slot_of_node[i].0, self.store.slot_of_node[i].1, r)).collect();
-        by_block.sort_unstable();
-        RowLayout { by_block, len: rows.len() }
-    }
-
-    /// D_rs = n_r · (G_{rows[r], cols[s]} n_s): columns of the normal compliance (the Delassus
-    /// operator) over the rows of `layout`, with normals `row_normals`, for unit normal forces
-    /// `col_normals[s]` at nodes `cols[s]`; column s of the result is `out[s]`. The work goes
-    /// tile by tile (every row and column of a pair of blocks while that tile is in cache).
-    /// Panics if a pair was not ensured (an internal error).
-    pub fn normal_columns(&self, layout: &RowLayout, row_normals: &[Vector3<f64>], cols: &[usize], col_normals: &[Vector3<f64>]) -> Vec<Vec<f64>> {
-        let store = self.store;
-        let mut col_slots: Vec<(usize, usize, usize)> =
-            cols.iter().enumerate().map(|(s, &j)| (store.slot_of_node[j].0, store.slot_of_node[j].1, s)).collect();
-        col_slots.sort_unstable();
-        let mut out = vec![vec![0.0; layout.len]; cols.len()];
-        for col_group in col_slots.chunk_by(|x, y| x.0 == y.0) {
-            let b = col_group[0].0;
-            for row_group in layout.by_block.chunk_by(|x, y| x.0 == y.0) {
-                let a = row_group[0].0;
-                let tile = store.tile(a, b).expect("compliance ensured before use");
-                for &(_, q, s) in col_group {
-                    let n = &col_normals[s];
-                    let column = &mut out[s];
-                    for &(_, p, r) in row_group {
-                        let g = tile_block(tile, &store.blocks, (a, p), (b, q));
-                        let w = [g[0] * n[0] + g[3] * n[1] + g[6] * n[2], g[1] * n[0] + g[4] * n[1] + g[7] * n[2], g[2] * n[0] + g[5] * n[1] + g[8] * n[2]];
-                        let m = &row_normals[r];
-                        column[r] = m[0] * w[0] + m[1] * w[1] + m[2] * w[2];
-                    }
-                }
-            }
-        }
-        out
-    }
-
-    /// uᵣ = Σₛ G_{rows[r], cols[s]} fₛ: the displacements at `rows` (mm) under forces `forces_n`
-    /// (N) at `cols`, read straight from the tiles, one lookup per pair of blocks. Panics if a
-    /// pair was not ensured (an internal error).
-    pub fn displacements(&self, rows: &[usize], cols: &[usize], forces_n: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
-        debug_assert_eq!(cols.len(), forces_n.len());
-        let store = self.store;
-        let group = |nodes: &[usize]| {
-            let mut by_block: Vec<(usize, usize, usize)> =
-                nodes.iter().enumerate().map(|(r, &i)| (store.slot_of_node[i].0, store.slot_of_node[i].1, r)).collect();
-            by_block.sort_unstable();
-            by_block
-        };
-        let (row_slots, col_slots) = (group(rows), group(cols));
-        let mut out = vec![Vector3::zeros(); rows.len()];
-        for row_group in row_slots.chunk_by(|x, y| x.0 == y.0) {
-            for col_group in col_slots.chunk_by(|x, y| x.0 == y.0) {
-                let (a, b) = (row_group[0].0, col_group[0].0);
-                let tile = store.tile(a, b).expect("compliance ensured before use");
-                for &(_, p, r) in row_group {
-                    let mut u = Vector3::zeros();
-                    for &(_, q, s) in col_group {
-                        u += Matrix3::from_column_slice(&tile_block(tile, &store.blocks, (a, p), (b, q))) * forces_n[s];
-                    }
-                    out[r] += u;
-                }
-            }
-        }
-        out
-    }
-
     /// The 3|rows| × 3|cols| matrix of G among `rows` × `cols`: entry (3r + k, 3s + d) is
     /// (G_{rows[r], cols[s]})ₖd. Panics if a pair was not ensured (an internal error).
     pub fn gather(&self, rows: &[usize], cols: &[usize]) -> Mat<f64> {
@@ -503,12 +434,6 @@ impl<'a> SurfaceCompliance<'a> {
         }
         faer::MatRef::from_column_major_slice(&out, n_rows, 3 * cols.len()).to_owned()
     }
-}
-
-/// Rows grouped by block for [`SurfaceCompliance::normal_columns`]: (block, position, row).
-pub struct RowLayout {
-    by_block: Vec<(usize, usize, usize)>,
-    len: usize,
 }
 
 /// G between node p of block a and node q of block b, column-major ((k, d) at 3d + k), from the
@@ -585,13 +510,6 @@ mod tests {
                     }
                 }
             }
-        }
-        // displacements sums the same blocks times the forces.
-        let forces = [Vector3::new(1.0, -2.0, 0.5), Vector3::new(0.0, 3.0, -1.0)];
-        let u = compliance.displacements(&rows, &cols, &forces);
-        for (r, &row) in rows.iter().enumerate() {
-            let expected: Vector3<f64> = cols.iter().zip(&forces).map(|(&col, f)| compliance.block(row, col) * f).sum();
-            assert!((u[r] - expected).norm() < 1e-14 * expected.norm(), "u[{row}] {} vs {expected}", u[r]);
         }
         // A second user of the same store builds nothing.
         let mut other = SurfaceCompliance::new(&body, &surface, &store);

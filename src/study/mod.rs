@@ -94,7 +94,7 @@ pub struct PhaseTimes {
     pub mesh_s: f64,
     pub assembly_s: f64,
     pub factorisation_s: f64,
-    /// Unit loads forward-solved with the factorised stiffness to build surface compliance.
+    /// Seconds spent building surface compliance (partial forward solves and tiles).
     pub compliance_s: f64,
     /// Newton iterations on the head, including the contact LCPs (compliance excluded).
     pub newton_s: f64,
