@@ -869,22 +869,22 @@ impl<'c> Lcp<'c> {
         let set_nodes: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
         self.workspace.cover(compliance, self.candidates, &set_nodes);
         let slots: Vec<usize> = self.candidates.iter().map(|&i| 9 * self.workspace.row(i)).collect();
-        let mut held_order: Vec<usize> = (0..slots.len()).collect();
-        held_order.sort_unstable_by_key(|&m| slots[m]);
         for &k in set {
             if self.columns[k].is_some() {
                 continue;
             }
             let nk = self.normals[k];
             let blocks = self.workspace.blocks_of(self.candidates[k]);
-            let mut column = vec![0.0; self.candidates.len()];
-            // In the order the blocks are held: one forward sweep through memory.
-            for &m in &held_order {
-                let (nm, at) = (self.normals[m], slots[m]);
-                let b: &[f64; 9] = blocks[at..at + 9].try_into().expect("a 3 × 3 block");
-                let w = |q: usize| 0.0 + b[q] * nk[0] + b[3 + q] * nk[1] + b[6 + q] * nk[2];
-                column[m] = nm[0] * w(0) + nm[1] * w(1) + nm[2] * w(2);
-            }
+            let column = self
+                .normals
+                .iter()
+                .zip(&slots)
+                .map(|(nm, &at)| {
+                    let b: &[f64; 9] = blocks[at..at + 9].try_into().expect("a 3 × 3 block");
+                    let w = |q: usize| 0.0 + b[q] * nk[0] + b[3 + q] * nk[1] + b[6 + q] * nk[2];
+                    nm[0] * w(0) + nm[1] * w(1) + nm[2] * w(2)
+                })
+                .collect();
             self.columns[k] = Some(column);
         }
     }
