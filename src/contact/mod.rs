@@ -297,39 +297,20 @@ pub fn solve_contact_on_with(
     if let Some(state) = workspace.repeated(&key) {
         return Ok(state);
     }
+    let c = head_centre_mm;
     let state = match head.shape {
-        HeadShape::Sphere { radius_mm } => solve_sphere_contact(compliance, workspace, head_centre_mm, *radius_mm, warm_active, settings)?,
-        _ => solve_general_contact(compliance, workspace, head_centre_mm, head, warm_active, settings)?,
+        HeadShape::Sphere { radius_mm } => {
+            let find = |surface: &ArticularSurface, margin_mm| Candidates::find(surface, c, *radius_mm, margin_mm);
+            solve_within_margin(compliance, workspace, find, c, *radius_mm, Geometry::Sphere, warm_active, settings)?
+        }
+        _ => {
+            let find = |surface: &ArticularSurface, margin_mm| Candidates::find_on(surface, c, head, margin_mm);
+            let geometry = Geometry::General { head, centre: c };
+            solve_within_margin(compliance, workspace, find, c, head.shape.equivalent_radius_mm(), geometry, warm_active, settings)?
+        }
     };
     workspace.remember(key, &state);
     Ok(state)
-}
-
-/// The contact of a head that is not a sphere, on the projections of [`HeadPose::project`].
-fn solve_general_contact(
-    compliance: &mut SurfaceCompliance,
-    workspace: &mut ContactWorkspace,
-    head_centre_mm: Vector3<f64>,
-    head: &HeadPose,
-    warm_active: &[usize],
-    settings: &ContactSettings,
-) -> Result<ContactState, ContactError> {
-    let mut searched = Candidates::find_on(compliance.surface, head_centre_mm, head, settings.candidate_margin_mm);
-    let mut margin_mm = searched.working_margin_mm();
-    loop {
-        let cands = searched.below(margin_mm);
-        let mut lcp = Lcp::new(&cands, workspace);
-        let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
-        let geometry = Geometry::General { head, centre: head_centre_mm };
-        let state = assemble_state(compliance, &mut lcp, &cands, solution, head_centre_mm, head.shape.equivalent_radius_mm(), geometry)?;
-        if state.max_displacement_mm <= 0.5 * margin_mm {
-            return Ok(state);
-        }
-        margin_mm *= 2.0;
-        if margin_mm > searched.margin_mm {
-            searched = Candidates::find_on(compliance.surface, head_centre_mm, head, margin_mm);
-        }
-    }
 }
 
 /// How the gaps' normals vary with c: the sphere's closed form (W = P/ρ), or a general head
@@ -357,30 +338,38 @@ pub fn solve_contact(
     warm_active: &[usize],
     settings: &ContactSettings,
 ) -> Result<ContactState, ContactError> {
-    solve_sphere_contact(compliance, &mut ContactWorkspace::new(), head_centre_mm, head_radius_mm, warm_active, settings)
+    let find = |surface: &ArticularSurface, margin_mm| Candidates::find(surface, head_centre_mm, head_radius_mm, margin_mm);
+    let mut workspace = ContactWorkspace::new();
+    solve_within_margin(compliance, &mut workspace, find, head_centre_mm, head_radius_mm, Geometry::Sphere, warm_active, settings)
 }
 
-fn solve_sphere_contact(
+/// The passes of a contact solve, for either head: `find` gives the candidates below a margin,
+/// the LCP is solved on those below the working margin, and the margin is doubled (searching
+/// again beyond the last search) until the largest displacement is below half of it.
+#[allow(clippy::too_many_arguments)]
+fn solve_within_margin(
     compliance: &mut SurfaceCompliance,
     workspace: &mut ContactWorkspace,
+    find: impl Fn(&ArticularSurface, f64) -> Candidates,
     head_centre_mm: Vector3<f64>,
     head_radius_mm: f64,
+    geometry: Geometry,
     warm_active: &[usize],
     settings: &ContactSettings,
 ) -> Result<ContactState, ContactError> {
-    let mut searched = Candidates::find(compliance.surface, head_centre_mm, head_radius_mm, settings.candidate_margin_mm);
+    let mut searched = find(compliance.surface, settings.candidate_margin_mm);
     let mut margin_mm = searched.working_margin_mm();
     loop {
         let cands = searched.below(margin_mm);
         let mut lcp = Lcp::new(&cands, workspace);
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
-        let state = assemble_state(compliance, &mut lcp, &cands, solution, head_centre_mm, head_radius_mm, Geometry::Sphere)?;
+        let state = assemble_state(compliance, &mut lcp, &cands, solution, head_centre_mm, head_radius_mm, geometry)?;
         if state.max_displacement_mm <= 0.5 * margin_mm {
             return Ok(state);
         }
         margin_mm *= 2.0;
         if margin_mm > searched.margin_mm {
-            searched = Candidates::find(compliance.surface, head_centre_mm, head_radius_mm, margin_mm);
+            searched = find(compliance.surface, margin_mm);
         }
     }
 }
