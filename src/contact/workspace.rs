@@ -110,6 +110,11 @@ impl ContactWorkspace {
             self.clear(n_surface);
             (new_rows, new_cols) = (missing(&self.row_of, rows), missing(&self.col_of, cols));
         }
+        if !new_rows.is_empty() {
+            // Held columns this solve does not ask for are dropped rather than extended to the new
+            // rows: extending them would build compliance between nodes no solve has put together.
+            self.keep_columns(cols);
+        }
         if !new_rows.is_empty() && !self.cols.is_empty() {
             compliance.ensure_between(&new_rows, &self.cols);
             let g = compliance.gather(&new_rows, &self.cols);
@@ -122,6 +127,8 @@ impl ContactWorkspace {
             self.rows.push(i);
         }
         if !new_cols.is_empty() {
+            // Likewise held rows this solve does not ask for are dropped before the new columns.
+            self.keep_rows(rows);
             compliance.ensure_between(&self.rows, &new_cols);
             let g = compliance.gather(&self.rows, &new_cols);
             for (s, &j) in new_cols.iter().enumerate() {
@@ -132,6 +139,49 @@ impl ContactWorkspace {
                 self.columns.push(column);
             }
         }
+    }
+
+    /// Keeps only the held columns of `cols` (in their order), forgetting the others.
+    fn keep_columns(&mut self, cols: &[usize]) {
+        let mut wanted = vec![false; self.col_of.len()];
+        for &j in cols {
+            wanted[j] = true;
+        }
+        let held = std::mem::take(&mut self.cols);
+        let columns = std::mem::take(&mut self.columns);
+        for (j, column) in held.into_iter().zip(columns) {
+            if wanted[j] {
+                self.col_of[j] = self.cols.len();
+                self.cols.push(j);
+                self.columns.push(column);
+            } else {
+                self.col_of[j] = usize::MAX;
+            }
+        }
+        self.square_nodes.clear();
+    }
+
+    /// Keeps only the held rows of `rows` (in their order) in every held column.
+    fn keep_rows(&mut self, rows: &[usize]) {
+        let mut wanted = vec![false; self.row_of.len()];
+        for &i in rows {
+            wanted[i] = true;
+        }
+        if self.rows.iter().all(|&i| wanted[i]) {
+            return;
+        }
+        let kept: Vec<usize> = (0..self.rows.len()).filter(|&r| wanted[self.rows[r]]).collect();
+        for column in self.columns.iter_mut() {
+            *column = kept.iter().flat_map(|&r| column[9 * r..9 * r + 9].iter().copied()).collect();
+        }
+        for &i in &self.rows {
+            self.row_of[i] = usize::MAX;
+        }
+        self.rows = kept.iter().map(|&r| self.rows[r]).collect();
+        for (r, &i) in self.rows.iter().enumerate() {
+            self.row_of[i] = r;
+        }
+        self.square_nodes.clear();
     }
 
     /// Slot of surface node i among the held rows (`cover` must have held it).
