@@ -47,8 +47,6 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use crate::mesh::GlenoidMesh;
 
-
-
 /// The articular surface of the mesh: the nodes that can touch the head.
 #[derive(Debug, Clone)]
 pub struct ArticularSurface {
@@ -293,7 +291,7 @@ pub fn solve_contact_on_with(
     warm_active: &[usize],
     settings: &ContactSettings,
 ) -> Result<ContactState, ContactError> {
-    let key = SolveKey::new(head_centre_mm, head.shape as *const HeadShape as usize, head.shape.equivalent_radius_mm(), head.head_to_glenoid, settings);
+    let key = SolveKey::new(compliance.surface, head_centre_mm, head, settings);
     if let Some(state) = workspace.repeated(&key) {
         return Ok(state);
     }

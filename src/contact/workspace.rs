@@ -14,17 +14,18 @@
 
 use nalgebra::{Rotation3, Vector3};
 
-use super::{ContactSettings, ContactState, SurfaceCompliance};
+use super::{ArticularSurface, ContactSettings, ContactState, HeadPose, HeadShape, SurfaceCompliance};
 
 /// Held rows or columns beyond this multiple of those asked for (plus [`SLACK_NODES`]) make the
 /// next gather start afresh, so that a sweep whose patch travels does not drag every node it passed.
 const KEEP_FACTOR: usize = 2;
 const SLACK_NODES: usize = 256;
 
-/// What identifies a contact solve's answer: the head centre, shape (by address) and orientation,
-/// and the settings (all compared bit for bit).
+/// What identifies a contact solve's answer: the surface and the head's shape (by address), the
+/// head centre and orientation, and the settings (all compared bit for bit).
 #[derive(Clone, PartialEq)]
 pub(super) struct SolveKey {
+    pub surface: usize,
     pub centre_mm: Vector3<f64>,
     pub shape: usize,
     pub radius_mm: f64,
@@ -34,14 +35,25 @@ pub(super) struct SolveKey {
 }
 
 impl SolveKey {
-    pub fn new(centre_mm: Vector3<f64>, shape: usize, radius_mm: f64, orientation: Rotation3<f64>, settings: &ContactSettings) -> Self {
-        Self { centre_mm, shape, radius_mm, orientation, margin_mm: settings.candidate_margin_mm, gap_tolerance_mm: settings.gap_tolerance_mm }
+    pub fn new(surface: &ArticularSurface, centre_mm: Vector3<f64>, head: &HeadPose, settings: &ContactSettings) -> Self {
+        Self {
+            surface: surface as *const ArticularSurface as usize,
+            centre_mm,
+            shape: head.shape as *const HeadShape as usize,
+            radius_mm: head.shape.equivalent_radius_mm(),
+            orientation: head.head_to_glenoid,
+            margin_mm: settings.candidate_margin_mm,
+            gap_tolerance_mm: settings.gap_tolerance_mm,
+        }
     }
 }
 
 /// Compliance blocks G₍rows, columns₎ among surface nodes held as dense columns, and the last solve.
+/// Meant for the solves on one glenoid; handed another surface, it starts afresh.
 #[derive(Default)]
 pub struct ContactWorkspace {
+    /// Address of the surface the held blocks belong to.
+    surface: usize,
     /// Surface nodes of the rows and of the columns held, in the order they came.
     rows: Vec<usize>,
     cols: Vec<usize>,
@@ -67,6 +79,7 @@ impl ContactWorkspace {
     }
 
     fn clear(&mut self, n_surface: usize) {
+        self.last_solve = None;
         self.rows.clear();
         self.cols.clear();
         self.columns.clear();
@@ -91,8 +104,10 @@ impl ContactWorkspace {
     /// `compliance` (the held columns were, when they came).
     pub(super) fn cover(&mut self, compliance: &SurfaceCompliance, rows: &[usize], cols: &[usize]) {
         let n_surface = compliance.surface().len();
-        if self.row_of.len() != n_surface {
+        let surface = compliance.surface() as *const ArticularSurface as usize;
+        if self.surface != surface || self.row_of.len() != n_surface {
             self.clear(n_surface);
+            self.surface = surface;
         }
         let missing = |of: &[usize], nodes: &[usize]| -> Vec<usize> {
             let mut m: Vec<usize> = nodes.iter().copied().filter(|&j| of[j] == usize::MAX).collect();
