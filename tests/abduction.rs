@@ -631,3 +631,22 @@ fn a_head_driven_to_the_rim_stops_at_the_iterate_that_reaches_it() {
     }
     assert!(stopped_at_the_rim > 0, "no pose stopped by the iterate check");
 }
+
+/// Under a hard stability limit the sharing itself keeps muscles + loads inside the cone the
+/// scenario chose, so the estimate of what a patch cut by the rim transmits (θ_rim − ½θ_p) must
+/// not stop a pose that has an equilibrium: on the 24-variant screening study (glenoid radius
+/// 27 mm, version −10°, supraspinatus torn, rim limit with a 5° margin) it stopped the poses from
+/// 40° to 90° at their first state, the resultant 28.3° from the normal against an estimate of
+/// 28.2°, where they converge without it (README, "Where the time goes").
+#[test]
+fn a_force_the_stability_limit_allows_is_not_stopped_by_the_cut_patch_estimate() {
+    let text = "[implant]\nhead_radius_mm = 24.0\nglenoid_radius_mm = 27.0\nthickness_mm = 4.0\nversion_deg = -10.0\n\
+        [kinematics]\nelevation_deg = { from = 30.0, to = 50.0, step = 10.0 }\narm_mass_kg = 3.75\n\
+        [muscles]\nremove = [\"supraspinatus_anterior\", \"supraspinatus_posterior\"]\n\
+        [sharing]\nmethods = [\"stress\"]\nalgorithm = \"null-space\"\nstability = { kind = \"implant\", margin_deg = 5.0 }\n";
+    let (r, _) = run_abduction_study(&scenario(text), Default::default()).unwrap();
+    for p in &r.poses {
+        println!("{} {}°: {:?}, {} iterations: {:?}", p.method, p.elevation_deg, p.status, p.record.iterations, p.message);
+        assert_eq!(p.status, PoseStatus::Converged, "{}°: {:?}", p.elevation_deg, p.message);
+    }
+}

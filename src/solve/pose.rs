@@ -473,6 +473,13 @@ impl NewtonProblem<3> for PoseProblem<'_, '_> {
                 check.rim_deg, check.margin_deg
             ));
         }
+        // Under a hard stability limit (the implant's rim or a chosen cone) the sharing itself holds
+        // muscles + loads inside the cone the scenario chose: whether the contact carries such a
+        // force is Newton's to find, not the estimate's below, which stopped poses 0.1° past it
+        // that converge (the 24-variant screening study, README "Where the time goes").
+        if matches!(self.input.stability, StabilityLimit::Implant { .. } | StabilityLimit::Cone { .. }) {
+            return None;
+        }
         // The patch cut by the rim (docs/MODEL.md §8.3): a contact patch of half-angle θ_p(|F|)
         // cut by the rim transmits resultants up to about θ_rim − 0.54 θ_p (measured there), and
         // no further however the head moves. |F| is the resultant's, which the contact carries at
