@@ -219,6 +219,14 @@ impl ComplianceStore {
         self.solves.load(Ordering::Relaxed)
     }
 
+    /// The blocks holding `nodes`, ascending, each once.
+    fn blocks_of(&self, nodes: &[usize]) -> Vec<usize> {
+        let mut blocks: Vec<usize> = nodes.iter().map(|&j| self.slot_of_node[j].0).collect();
+        blocks.sort_unstable();
+        blocks.dedup();
+        blocks
+    }
+
     fn tile_index(&self, a: usize, b: usize) -> usize {
         a.min(b) * self.blocks.len() + a.max(b)
     }
@@ -303,16 +311,14 @@ pub struct SurfaceCompliance<'a> {
     pub blocks_built: usize,
     /// Tiles built by this view.
     pub tiles_built: usize,
-    /// Seconds this view spent building forward solves and tiles, and each part of it.
+    /// Seconds this view spent building forward solves and tiles.
     pub solve_s: f64,
-    pub forward_s: f64,
-    pub tile_s: f64,
 }
 
 impl<'a> SurfaceCompliance<'a> {
     pub fn new(body: &'a ElasticBody, surface: &'a ArticularSurface, store: &'a ComplianceStore) -> Self {
         debug_assert_eq!(store.n_surface, surface.len());
-        Self { body, surface, store, solves: 0, blocks_built: 0, tiles_built: 0, solve_s: 0.0, forward_s: 0.0, tile_s: 0.0 }
+        Self { body, surface, store, solves: 0, blocks_built: 0, tiles_built: 0, solve_s: 0.0 }
     }
 
     pub fn surface(&self) -> &'a ArticularSurface {
@@ -327,13 +333,7 @@ impl<'a> SurfaceCompliance<'a> {
     /// Makes sure Gᵢⱼ exists for every i in `rows` and j in `cols`: the tiles between their
     /// blocks, and first the forward solves those tiles need, each set built in parallel.
     pub fn ensure_between(&mut self, rows: &[usize], cols: &[usize]) {
-        let blocks_of = |nodes: &[usize]| {
-            let mut b: Vec<usize> = nodes.iter().map(|&j| self.store.slot_of_node[j].0).collect();
-            b.sort_unstable();
-            b.dedup();
-            b
-        };
-        let (row_blocks, col_blocks) = (blocks_of(rows), blocks_of(cols));
+        let (row_blocks, col_blocks) = (self.store.blocks_of(rows), self.store.blocks_of(cols));
         let mut pairs: Vec<(usize, usize)> =
             row_blocks.iter().flat_map(|&a| col_blocks.iter().map(move |&b| (a.min(b), a.max(b)))).collect();
         self.build_pairs(&mut pairs);
@@ -344,9 +344,7 @@ impl<'a> SurfaceCompliance<'a> {
     pub fn ensure_groups(&mut self, groups: &[Vec<usize>]) {
         let mut pairs = Vec::new();
         for nodes in groups {
-            let mut b: Vec<usize> = nodes.iter().map(|&j| self.store.slot_of_node[j].0).collect();
-            b.sort_unstable();
-            b.dedup();
+            let b = self.store.blocks_of(nodes);
             for (k, &a) in b.iter().enumerate() {
                 pairs.extend(b[k..].iter().map(|&c| (a, c)));
             }
@@ -371,11 +369,8 @@ impl<'a> SurfaceCompliance<'a> {
         let solved: Vec<usize> = need.par_iter().with_max_len(1).map(|&b| store.build_forward(body, surface, b)).collect();
         self.solves += solved.iter().sum::<usize>();
         self.blocks_built += solved.iter().filter(|&&s| s > 0).count();
-        let forward_s = t0.elapsed().as_secs_f64();
-        self.forward_s += forward_s;
         self.tiles_built += pairs.par_iter().with_max_len(1).filter(|&&(a, b)| store.build_tile(a, b)).count();
         self.solve_s += t0.elapsed().as_secs_f64();
-        self.tile_s += t0.elapsed().as_secs_f64() - forward_s;
     }
 
     /// Notes that a contact solve reads the compliance of `nodes` (the count `nodes_read` reports).
@@ -389,13 +384,7 @@ impl<'a> SurfaceCompliance<'a> {
 
     /// Whether every Gᵢⱼ among `rows` × `cols` is already built.
     pub fn has_between(&self, rows: &[usize], cols: &[usize]) -> bool {
-        let blocks_of = |nodes: &[usize]| {
-            let mut b: Vec<usize> = nodes.iter().map(|&j| self.store.slot_of_node[j].0).collect();
-            b.sort_unstable();
-            b.dedup();
-            b
-        };
-        let (row_blocks, col_blocks) = (blocks_of(rows), blocks_of(cols));
+        let (row_blocks, col_blocks) = (self.store.blocks_of(rows), self.store.blocks_of(cols));
         row_blocks.iter().all(|&a| col_blocks.iter().all(|&b| self.store.tile(a, b).is_some()))
     }
 

@@ -111,8 +111,7 @@ impl ForwardSolution {
         let col_ptr = sn.col_ptr_for_val();
         let mut update = Mat::<f64>::zeros(0, 0);
         for (k, &s) in supernodes.iter().enumerate() {
-            let pattern = sn.supernode(s).pattern();
-            let width = tree.width(s);
+            let (pattern, width) = (sn.supernode(s).pattern(), widths[k]);
             let l_s = MatRef::from_column_major_slice(&l_values[col_ptr[s]..col_ptr[s + 1]], width + pattern.len(), width);
             let (l_top, l_below) = l_s.split_at_row(width);
             let mut y_s = values.as_mut().subrows_mut(offsets[k], width);
