@@ -359,7 +359,7 @@ fn solve_within_margin(
     let mut margin_mm = searched.working_margin_mm();
     loop {
         let cands = searched.below(margin_mm);
-        let mut lcp = Lcp::new(&cands, workspace);
+        let mut lcp = Lcp::new(&cands, workspace, settings.gap_tolerance_mm);
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
         let state = assemble_state(compliance, &mut lcp, &cands, solution, head_centre_mm, head_radius_mm, geometry)?;
         if state.max_displacement_mm <= 0.5 * margin_mm {
@@ -632,10 +632,10 @@ fn assemble_state(
     head_radius_mm: f64,
     geometry: Geometry,
 ) -> Result<ContactState, ContactError> {
-    let LcpSolution { set, lambda, gaps_mm: gaps_all, iterations, factor } = solution;
+    let LcpSolution { set, lambda, gaps_mm: mut gaps_all, iterations, factor } = solution;
     // The largest normal surface displacement among the candidates, |gᵢ − g⁰ᵢ| = |nᵢ·uᵢ|, is
     // what the candidate margin must exceed.
-    let max_displacement_mm = (0..cands.nodes.len()).map(|k| (gaps_all[k] - cands.gap0_mm[k]).abs()).fold(0.0, f64::max);
+    let max_displacement_mm = lcp.max_displacement_mm(&set, &lambda, &mut gaps_all);
     let m = set.len();
     let active: Vec<usize> = set.iter().map(|&k| cands.nodes[k]).collect();
     let normals: Vec<Vector3<f64>> = set.iter().map(|&k| cands.normals[k]).collect();
@@ -825,25 +825,71 @@ fn penetrating_outside(set: &[usize], g: &[f64], tolerance_mm: f64) -> Vec<usize
 
 /// The contact LCP on a candidate set at one head centre: rigid gaps g⁰, normals, and the
 /// Delassus columns Dₘₖ = nₘᵀ Gₘⱼ nₖ (j the node of candidate k) built as needed.
+///
+/// Most candidates stay open, and the solve never needs their gaps exactly, only to know that
+/// they stay open: with unit normals |Dₘₖ| ≤ ‖Gₘⱼ‖_F, so
+///   gₘ = g⁰ₘ + Σₖ Dₘₖ λₖ ≥ g⁰ₘ − bₘ,   bₘ = Σₖ ‖Gₘⱼ‖_F |λₖ|,
+/// and a candidate with g⁰ₘ − bₘ ≥ −tolerance cannot penetrate. Delassus entries are computed
+/// only in the rows of the *near* candidates (those the bound did not clear, and every node of a
+/// set); the others are tested with the norms alone (one number per pair instead of nine). The
+/// exact gaps of near candidates are summed as before, in the set's order, so the active sets
+/// and forces are those of the full computation bit for bit.
 struct Lcp<'c> {
     candidates: &'c [usize],
     normals: &'c [Vector3<f64>],
     gap0: &'c [f64],
+    gap_tolerance_mm: f64,
+    /// Delassus column k over the candidates, its entries valid in the rows
+    /// `near_list[..filled[k]]` (others zero).
     columns: Vec<Option<Vec<f64>>>,
+    filled: Vec<usize>,
+    /// ‖Gₘⱼ‖_F of column k over every candidate m.
+    norms: Vec<Option<Vec<f64>>>,
+    /// Candidates whose gaps are computed exactly, flagged and in the order they became so.
+    near: Vec<bool>,
+    near_list: Vec<usize>,
+    /// 9 × the workspace row slot of each candidate.
+    slots: Vec<usize>,
     /// G₍candidates, set₎ as workspace by this and earlier solves.
     workspace: &'c mut ContactWorkspace,
 }
 
+/// Dₘₖ = nₘᵀ Gₘⱼ nₖ from the 3 × 3 block Gₘⱼ stored column by column ((G)ₖd at 3d + k).
+fn delassus_entry(block: &[f64], nm: &Vector3<f64>, nk: &Vector3<f64>) -> f64 {
+    let b: &[f64; 9] = block.try_into().expect("a 3 × 3 block");
+    let w = |q: usize| 0.0 + b[q] * nk[0] + b[3 + q] * nk[1] + b[6 + q] * nk[2];
+    nm[0] * w(0) + nm[1] * w(1) + nm[2] * w(2)
+}
+
+/// Relative and absolute slack on the far-candidate bound, beyond the round-off of the exact
+/// gap's sum (a few ulps of bₘ), so that a candidate the exact sum would call penetrating is
+/// never cleared by the bound.
+const BOUND_SLACK: f64 = 1e-9;
+const BOUND_SLACK_MM: f64 = 1e-15;
+
 impl<'c> Lcp<'c> {
-    fn new(cands: &'c Candidates, workspace: &'c mut ContactWorkspace) -> Self {
-        Lcp { candidates: &cands.nodes, normals: &cands.normals, gap0: &cands.gap0_mm, columns: vec![None; cands.nodes.len()], workspace }
+    fn new(cands: &'c Candidates, workspace: &'c mut ContactWorkspace, gap_tolerance_mm: f64) -> Self {
+        let n = cands.nodes.len();
+        Lcp {
+            candidates: &cands.nodes,
+            normals: &cands.normals,
+            gap0: &cands.gap0_mm,
+            gap_tolerance_mm,
+            columns: vec![None; n],
+            filled: vec![0; n],
+            norms: vec![None; n],
+            near: vec![false; n],
+            near_list: Vec::new(),
+            slots: Vec::new(),
+            workspace,
+        }
     }
 
     /// Ensures the compliance between the candidates and `set`, and the Delassus columns of
-    /// `set`. When some of that compliance is missing, the 1-ring of the set comes with it (where
-    /// the patch grows next), built in the same parallel pass. The new columns come from
-    /// G₍candidates, set₎ held in [`ContactWorkspace`]: wₘ = Σ_d (Gₘⱼ)₍·d₎ nₖ,d at each candidate
-    /// m, then Dₘₖ = nₘ · wₘ.
+    /// `set` in the near rows. When some of that compliance is missing, the 1-ring of the set
+    /// comes with it (where the patch grows next), built in the same parallel pass. The new
+    /// columns come from G₍candidates, set₎ held in [`ContactWorkspace`]:
+    /// wₘ = Σ_d (Gₘⱼ)₍·d₎ nₖ,d at each near candidate m, then Dₘₖ = nₘ · wₘ.
     fn prepare(&mut self, compliance: &mut SurfaceCompliance, set: &[usize], pos_of: &[usize]) {
         let surface = compliance.surface;
         let mut need: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
@@ -856,24 +902,35 @@ impl<'c> Lcp<'c> {
         compliance.mark_read(&need);
         let set_nodes: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
         self.workspace.cover(compliance, self.candidates, &set_nodes);
-        let slots: Vec<usize> = self.candidates.iter().map(|&i| 9 * self.workspace.row(i)).collect();
+        self.slots = self.candidates.iter().map(|&i| 9 * self.workspace.row(i)).collect();
         for &k in set {
-            if self.columns[k].is_some() {
+            if !self.near[k] {
+                self.near[k] = true;
+                self.near_list.push(k);
+            }
+            if self.norms[k].is_none() {
+                let held = self.workspace.norms_of(self.candidates[k]);
+                self.norms[k] = Some(self.slots.iter().map(|&at| held[at / 9]).collect());
+            }
+        }
+        self.fill(set);
+    }
+
+    /// Computes the Delassus entries of the columns of `set` in the near rows they lack.
+    fn fill(&mut self, set: &[usize]) {
+        let n = self.candidates.len();
+        for &k in set {
+            if self.filled[k] == self.near_list.len() {
                 continue;
             }
             let nk = self.normals[k];
             let blocks = self.workspace.blocks_of(self.candidates[k]);
-            let column = self
-                .normals
-                .iter()
-                .zip(&slots)
-                .map(|(nm, &at)| {
-                    let b: &[f64; 9] = blocks[at..at + 9].try_into().expect("a 3 × 3 block");
-                    let w = |q: usize| 0.0 + b[q] * nk[0] + b[3 + q] * nk[1] + b[6 + q] * nk[2];
-                    nm[0] * w(0) + nm[1] * w(1) + nm[2] * w(2)
-                })
-                .collect();
-            self.columns[k] = Some(column);
+            let column = self.columns[k].get_or_insert_with(|| vec![0.0; n]);
+            for &m in &self.near_list[self.filled[k]..] {
+                let at = self.slots[m];
+                column[m] = delassus_entry(&blocks[at..at + 9], &self.normals[m], &nk);
+            }
+            self.filled[k] = self.near_list.len();
         }
     }
 
@@ -895,16 +952,73 @@ impl<'c> Lcp<'c> {
         Ok(((0..set.len()).map(|r| z[(r, 0)]).collect(), Some(factor)))
     }
 
-    /// Gaps of every candidate, g = g⁰ + D λ (λ on `set`).
-    fn gaps(&self, set: &[usize], lambda: &[f64]) -> Vec<f64> {
-        let mut g = self.gap0.to_vec();
+    /// bₘ = Σₖ ‖Gₘⱼ‖_F |λₖ| over the set, with its slack: |gₘ − g⁰ₘ| ≤ bₘ at every candidate.
+    fn displacement_bounds(&self, set: &[usize], lambda: &[f64]) -> Vec<f64> {
+        let mut bound = vec![0.0; self.candidates.len()];
+        for (&k, &l) in set.iter().zip(lambda) {
+            let norms = self.norms[k].as_ref().expect("prepared");
+            for (b, nm) in bound.iter_mut().zip(norms) {
+                *b += nm * l.abs();
+            }
+        }
+        bound.iter_mut().for_each(|b| *b = *b * (1.0 + BOUND_SLACK) + BOUND_SLACK_MM);
+        bound
+    }
+
+    /// Makes the candidates `rows` near and computes their entries in the columns of `set`.
+    fn make_near(&mut self, rows: &[usize], set: &[usize]) {
+        for &m in rows {
+            if !self.near[m] {
+                self.near[m] = true;
+                self.near_list.push(m);
+            }
+        }
+        self.fill(set);
+    }
+
+    /// Gaps of the candidates, g = g⁰ + D λ (λ on `set`): exact in the near rows, after making
+    /// near every candidate the bound does not clear; elsewhere the lower bound g⁰ₘ − bₘ, which
+    /// is at least −tolerance (those candidates cannot penetrate).
+    fn gaps(&mut self, set: &[usize], lambda: &[f64]) -> Vec<f64> {
+        let bound = self.displacement_bounds(set, lambda);
+        let uncleared: Vec<usize> =
+            (0..self.candidates.len()).filter(|&m| !self.near[m] && self.gap0[m] - bound[m] < -self.gap_tolerance_mm).collect();
+        self.make_near(&uncleared, set);
+        let mut g: Vec<f64> = self.gap0.iter().zip(&bound).map(|(g0, b)| g0 - b).collect();
+        for &m in &self.near_list {
+            g[m] = self.gap0[m];
+        }
         for (&k, &l) in set.iter().zip(lambda) {
             let col = self.columns[k].as_ref().expect("prepared");
-            for (gm, dm) in g.iter_mut().zip(col) {
-                *gm += dm * l;
+            for &m in &self.near_list {
+                g[m] += col[m] * l;
             }
         }
         g
+    }
+
+    /// The largest normal surface displacement among the candidates, maxₘ |gₘ − g⁰ₘ| = |nₘ·uₘ|,
+    /// exactly: the candidates whose bound exceeds the largest exact one are made near first.
+    fn max_displacement_mm(&mut self, set: &[usize], lambda: &[f64], gaps: &mut [f64]) -> f64 {
+        let exact_max = |lcp: &Self, gaps: &[f64]| lcp.near_list.iter().map(|&m| (gaps[m] - lcp.gap0[m]).abs()).fold(0.0, f64::max);
+        let largest = exact_max(self, gaps);
+        let bound = self.displacement_bounds(set, lambda);
+        let rows: Vec<usize> = (0..self.candidates.len()).filter(|&m| !self.near[m] && bound[m] > largest).collect();
+        if rows.is_empty() {
+            return largest;
+        }
+        let first_new = self.near_list.len();
+        self.make_near(&rows, set);
+        for &m in &self.near_list[first_new..] {
+            gaps[m] = self.gap0[m];
+        }
+        for (&k, &l) in set.iter().zip(lambda) {
+            let col = self.columns[k].as_ref().expect("prepared");
+            for &m in &self.near_list[first_new..] {
+                gaps[m] += col[m] * l;
+            }
+        }
+        exact_max(self, gaps)
     }
 }
 
@@ -1118,7 +1232,7 @@ mod tests {
     fn state_on_all_candidates(compliance: &mut SurfaceCompliance, centre: Vector3<f64>, margin_mm: f64) -> ContactState {
         let cands = Candidates::find(compliance.surface, centre, 40.0, margin_mm);
         let mut workspace = ContactWorkspace::new();
-        let mut lcp = Lcp::new(&cands, &mut workspace);
+        let mut lcp = Lcp::new(&cands, &mut workspace, 1e-10);
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, &[], 1e-10).unwrap();
         assemble_state(compliance, &mut lcp, &cands, solution, centre, 40.0, Geometry::Sphere).unwrap()
     }
@@ -1168,6 +1282,84 @@ mod tests {
             warm = reused.active.clone();
         }
         assert_eq!(workspace.repeated_solves, 1, "the third centre repeats the second");
+    }
+
+    /// The far candidates the norm bound clears (no Delassus entries computed) are open by the
+    /// exact gap, which lies above the reported bound; the near ones carry the exact gap; and the
+    /// largest displacement is the exact maximum over every candidate. Exact gaps from the
+    /// store's blocks: gₘ = g⁰ₘ + nₘ·Σₖ Gₘⱼ nₖ λₖ (round-off: 1e-12 of the largest displacement).
+    #[test]
+    fn the_far_candidate_bound_clears_only_open_nodes() {
+        let block = Block::new();
+        let mut compliance = block.compliance();
+        for depth in [0.02, 0.08] {
+            let centre = Vector3::new(4.1, 3.9, 3.0 + 40.0 - depth);
+            let cands = Candidates::find(compliance.surface, centre, 40.0, 0.5);
+            let mut workspace = ContactWorkspace::new();
+            let mut lcp = Lcp::new(&cands, &mut workspace, 1e-10);
+            let solution = solve_lcp(&mut compliance, &mut lcp, &cands.position_of, &[], 1e-10).unwrap();
+            let exact: Vec<f64> = (0..cands.nodes.len())
+                .map(|m| {
+                    let u: Vector3<f64> = solution
+                        .set
+                        .iter()
+                        .zip(&solution.lambda)
+                        .map(|(&k, &l)| compliance.block(cands.nodes[m], cands.nodes[k]) * cands.normals[k] * l)
+                        .sum();
+                    cands.gap0_mm[m] + cands.normals[m].dot(&u)
+                })
+                .collect();
+            let largest = (0..exact.len()).map(|m| (exact[m] - cands.gap0_mm[m]).abs()).fold(0.0, f64::max);
+            let tolerance = 1e-12 * largest;
+            let cleared = (0..exact.len()).filter(|&m| !lcp.near[m]).count();
+            assert!(cleared > 0, "depth {depth}: the bound cleared no candidate");
+            for m in 0..exact.len() {
+                if lcp.near[m] {
+                    assert!((solution.gaps_mm[m] - exact[m]).abs() <= tolerance, "depth {depth}: near gap");
+                } else {
+                    assert!(exact[m] >= -1e-10 && solution.gaps_mm[m] <= exact[m] + tolerance, "depth {depth}: cleared gap");
+                }
+            }
+            let mut gaps = solution.gaps_mm.clone();
+            let reported = lcp.max_displacement_mm(&solution.set, &solution.lambda, &mut gaps);
+            assert!((reported - largest).abs() <= tolerance, "depth {depth}: {reported} vs {largest}");
+        }
+    }
+
+    /// Rows dropped from the workspace (holes), columns added while they are out, and the rows
+    /// asked for again: every held block and norm is the store's, bit for bit.
+    #[test]
+    fn workspace_rows_dropped_and_taken_back_hold_the_stores_blocks() {
+        let block = Block::new();
+        let mut compliance = block.compliance();
+        let mut workspace = ContactWorkspace::new();
+        let all: Vec<usize> = (0..compliance.surface.len()).step_by(4).take(60).collect();
+        assert_eq!(all.len(), 60);
+        let check = |workspace: &ContactWorkspace, compliance: &SurfaceCompliance, rows: &[usize], cols: &[usize]| {
+            for &j in cols {
+                let (blocks, norms) = (workspace.blocks_of(j), workspace.norms_of(j));
+                for &i in rows {
+                    let r = workspace.row(i);
+                    let g = compliance.block(i, j);
+                    assert_eq!(&blocks[9 * r..9 * r + 9], g.as_slice());
+                    assert_eq!(norms[r], g.norm());
+                }
+            }
+        };
+        // Holes without compaction (step 2), rows taken back (3), more than half dropped: compacted (5).
+        let steps: [(&[usize], &[usize]); 6] = [
+            (&all[..40], &all[..10]),
+            (&all[20..40], &all[5..20]),
+            (&all[..50], &all[..20]),
+            (&all, &all[10..30]),
+            (&all[45..50], &all[25..35]),
+            (&all, &all[30..40]),
+        ];
+        for (rows, cols) in steps {
+            compliance.ensure_between(rows, cols);
+            workspace.cover(&mut compliance, rows, cols);
+            check(&workspace, &compliance, rows, cols);
+        }
     }
 
     #[test]

@@ -21,6 +21,11 @@ use super::{ArticularSurface, ContactSettings, ContactState, HeadPose, HeadShape
 const KEEP_FACTOR: usize = 2;
 const SLACK_NODES: usize = 256;
 
+/// A row slot whose node is no longer held: its blocks stay in memory (never read) until more
+/// than half of the slots are holes, when the columns are compacted. Dropping rows this way
+/// costs nothing per solve; compacting at every drop copied every held column.
+const HOLE: usize = usize::MAX;
+
 /// What identifies a contact solve's answer: the surface and the head's shape (by address), the
 /// head centre and orientation, and the settings (all compared bit for bit).
 #[derive(Clone, PartialEq)]
@@ -54,8 +59,11 @@ impl SolveKey {
 pub struct ContactWorkspace {
     /// Address of the surface the held blocks belong to.
     surface: usize,
-    /// Surface nodes of the rows and of the columns held, in the order they came.
+    /// Surface nodes of the rows and of the columns held, in the order they came; a row slot whose
+    /// node was dropped is a hole ([`HOLE`]) until the slots are compacted.
     rows: Vec<usize>,
+    /// Rows held (slots that are not holes).
+    live_rows: usize,
     cols: Vec<usize>,
     /// Slot of each surface node among `rows` / `cols` (`usize::MAX` if not held).
     row_of: Vec<usize>,
@@ -63,6 +71,9 @@ pub struct ContactWorkspace {
     /// Per held column node j: the blocks G_{rows[r], j} one after the other, (G_{rows[r], j})ₖd at
     /// 9r + 3d + k (a candidate's block is 9 neighbouring numbers).
     columns: Vec<Vec<f64>>,
+    /// Per held column node j: the Frobenius norms ‖G_{rows[r], j}‖_F at r, which bound
+    /// |aᵀ G_{rows[r], j} b| for unit a, b (the contact solve's test of far candidates).
+    norms: Vec<Vec<f64>>,
     /// The nodes of the last [`Self::square`] and its answer (column-major): a Newton run's
     /// iterates mostly keep their active set.
     square_nodes: Vec<usize>,
@@ -81,8 +92,10 @@ impl ContactWorkspace {
     fn clear(&mut self, n_surface: usize) {
         self.last_solve = None;
         self.rows.clear();
+        self.live_rows = 0;
         self.cols.clear();
         self.columns.clear();
+        self.norms.clear();
         self.square_nodes.clear();
         self.square.clear();
         self.row_of = vec![usize::MAX; n_surface];
@@ -119,7 +132,7 @@ impl ContactWorkspace {
         if new_rows.is_empty() && new_cols.is_empty() {
             return;
         }
-        if self.rows.len() + new_rows.len() > KEEP_FACTOR * rows.len() + SLACK_NODES
+        if self.live_rows + new_rows.len() > KEEP_FACTOR * rows.len() + SLACK_NODES
             || self.cols.len() + new_cols.len() > KEEP_FACTOR * cols.len() + SLACK_NODES
         {
             self.clear(n_surface);
@@ -133,25 +146,30 @@ impl ContactWorkspace {
         if !new_rows.is_empty() && !self.cols.is_empty() {
             compliance.ensure_between(&new_rows, &self.cols);
             let g = compliance.gather(&new_rows, &self.cols);
-            for (s, column) in self.columns.iter_mut().enumerate() {
-                append_blocks(column, &g, s, new_rows.len());
+            for (s, (column, norms)) in self.columns.iter_mut().zip(&mut self.norms).enumerate() {
+                append_blocks(column, norms, &g, s, new_rows.len());
             }
         }
         for &i in &new_rows {
             self.row_of[i] = self.rows.len();
             self.rows.push(i);
         }
+        self.live_rows += new_rows.len();
         if !new_cols.is_empty() {
             // Likewise held rows this solve does not ask for are dropped before the new columns.
             self.keep_rows(rows);
-            compliance.ensure_between(&self.rows, &new_cols);
-            let g = compliance.gather(&self.rows, &new_cols);
+            let live: Vec<(usize, usize)> = self.rows.iter().enumerate().filter(|&(_, &i)| i != HOLE).map(|(r, &i)| (r, i)).collect();
+            let live_nodes: Vec<usize> = live.iter().map(|&(_, i)| i).collect();
+            compliance.ensure_between(&live_nodes, &new_cols);
+            let g = compliance.gather(&live_nodes, &new_cols);
             for (s, &j) in new_cols.iter().enumerate() {
                 self.col_of[j] = self.cols.len();
                 self.cols.push(j);
-                let mut column = Vec::with_capacity(9 * self.rows.len());
-                append_blocks(&mut column, &g, s, self.rows.len());
+                let mut column = vec![0.0; 9 * self.rows.len()];
+                let mut norms = vec![0.0; self.rows.len()];
+                write_blocks(&mut column, &mut norms, &g, s, &live);
                 self.columns.push(column);
+                self.norms.push(norms);
             }
         }
     }
@@ -164,11 +182,13 @@ impl ContactWorkspace {
         }
         let held = std::mem::take(&mut self.cols);
         let columns = std::mem::take(&mut self.columns);
-        for (j, column) in held.into_iter().zip(columns) {
+        let norms = std::mem::take(&mut self.norms);
+        for ((j, column), norm) in held.into_iter().zip(columns).zip(norms) {
             if wanted[j] {
                 self.col_of[j] = self.cols.len();
                 self.cols.push(j);
                 self.columns.push(column);
+                self.norms.push(norm);
             } else {
                 self.col_of[j] = usize::MAX;
             }
@@ -176,21 +196,31 @@ impl ContactWorkspace {
         self.square_nodes.clear();
     }
 
-    /// Keeps only the held rows of `rows` (in their order) in every held column.
+    /// Keeps only the held rows of `rows`: the others become holes, and the columns are compacted
+    /// (rows kept in their order) once holes are more than half of the slots.
     fn keep_rows(&mut self, rows: &[usize]) {
         let mut wanted = vec![false; self.row_of.len()];
         for &i in rows {
             wanted[i] = true;
         }
-        if self.rows.iter().all(|&i| wanted[i]) {
+        for slot in self.rows.iter_mut() {
+            if *slot != HOLE && !wanted[*slot] {
+                self.row_of[*slot] = usize::MAX;
+                *slot = HOLE;
+                self.live_rows -= 1;
+            }
+        }
+        if 2 * self.live_rows >= self.rows.len() {
             return;
         }
-        let kept: Vec<usize> = (0..self.rows.len()).filter(|&r| wanted[self.rows[r]]).collect();
-        for column in self.columns.iter_mut() {
-            *column = kept.iter().flat_map(|&r| column[9 * r..9 * r + 9].iter().copied()).collect();
-        }
-        for &i in &self.rows {
-            self.row_of[i] = usize::MAX;
+        let kept: Vec<usize> = (0..self.rows.len()).filter(|&r| self.rows[r] != HOLE).collect();
+        for (column, norms) in self.columns.iter_mut().zip(&mut self.norms) {
+            for (to, &r) in kept.iter().enumerate() {
+                column.copy_within(9 * r..9 * r + 9, 9 * to);
+                norms[to] = norms[r];
+            }
+            column.truncate(9 * kept.len());
+            norms.truncate(kept.len());
         }
         self.rows = kept.iter().map(|&r| self.rows[r]).collect();
         for (r, &i) in self.rows.iter().enumerate() {
@@ -207,6 +237,11 @@ impl ContactWorkspace {
     /// The blocks G_{rows[r], j} of column node j over the held rows ((G)ₖd at 9r + 3d + k).
     pub(super) fn blocks_of(&self, j: usize) -> &[f64] {
         &self.columns[self.col_of[j]]
+    }
+
+    /// ‖G_{rows[r], j}‖_F of column node j over the held rows (at r).
+    pub(super) fn norms_of(&self, j: usize) -> &[f64] {
+        &self.norms[self.col_of[j]]
     }
 
     /// G among `nodes` (held as rows and columns) as one 3m × 3m column-major matrix, block
@@ -229,13 +264,32 @@ impl ContactWorkspace {
     }
 }
 
+/// Writes the blocks of column s of a gathered matrix `g` (whose rows are the nodes of `live`,
+/// in order) into `column` at their slots ((G)ₖd of slot r at 9r + 3d + k), their norms to `norms`.
+fn write_blocks(column: &mut [f64], norms: &mut [f64], g: &faer::Mat<f64>, s: usize, live: &[(usize, usize)]) {
+    let parts: [&[f64]; 3] = std::array::from_fn(|d| g.col_as_slice(3 * s + d));
+    for (r, &(slot, _)) in live.iter().enumerate() {
+        let mut squares = 0.0;
+        for (d, part) in parts.iter().enumerate() {
+            let block_column = &part[3 * r..3 * r + 3];
+            squares += block_column.iter().map(|v| v * v).sum::<f64>();
+            column[9 * slot + 3 * d..9 * slot + 3 * d + 3].copy_from_slice(block_column);
+        }
+        norms[slot] = squares.sqrt();
+    }
+}
+
 /// Appends the blocks of column s of a gathered 3r × 3c matrix `g` (its `rows` rows) to `column`,
-/// block after block: (G)ₖd of row r at 9r + 3d + k.
-fn append_blocks(column: &mut Vec<f64>, g: &faer::Mat<f64>, s: usize, rows: usize) {
+/// block after block: (G)ₖd of row r at 9r + 3d + k, and each block's Frobenius norm to `norms`.
+fn append_blocks(column: &mut Vec<f64>, norms: &mut Vec<f64>, g: &faer::Mat<f64>, s: usize, rows: usize) {
     let parts: [&[f64]; 3] = std::array::from_fn(|d| g.col_as_slice(3 * s + d));
     for r in 0..rows {
+        let mut squares = 0.0;
         for part in parts {
-            column.extend_from_slice(&part[3 * r..3 * r + 3]);
+            let block_column = &part[3 * r..3 * r + 3];
+            squares += block_column.iter().map(|v| v * v).sum::<f64>();
+            column.extend_from_slice(block_column);
         }
+        norms.push(squares.sqrt());
     }
 }

@@ -20,10 +20,12 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use nalgebra::{Rotation3, Vector3};
 use serde::Serialize;
 
-use crate::contact::{foundation_modulus_n_per_mm3, ArticularSurface, ContactSettings, ContactWorkspace, HeadPose, HeadShape, SurfaceCompliance};
+use crate::contact::{foundation_modulus_n_per_mm3, ArticularSurface, ContactSettings, ContactWorkspace, HeadPose, HeadShape};
 use crate::fe::Material;
 use crate::geometry::{ArmPose, GlenoidFrame, HumeralCut, Kinematics, GRAVITY_M_PER_S2};
 use crate::geometry::frames::scapula_mesh_vertex_from_tsm;
@@ -553,9 +555,6 @@ pub fn run_abduction_on(
     };
     let unit_names: Vec<String> = setup.units.iter().map(|u| u.name.clone()).collect();
     let mut compliance = prepared.compliance();
-    // The compliance among the contact nodes, carried from pose to pose (docs: ContactWorkspace).
-    let mut workspace = ContactWorkspace::new();
-    let seated = setup.frame.seated_head_centre_mm(head_radius_mm);
     let t_sweep = Instant::now();
     // The foundation predictor (needs the layer's thickness: generated implants only) and the
     // compliance of the patches it predicts, each a phase before the poses.
@@ -568,7 +567,7 @@ pub fn run_abduction_on(
         Some(k) => {
             let t_predict = Instant::now();
             let mut spent = PoseProfile::default();
-            let predicted = predict_sweep(loaded, setup, &mut compliance, &newton, k, control, &unit_names, &mut spent)?;
+            let predicted = predict_sweep(loaded, setup, prepared, &newton, k, control, &unit_names, &mut spent)?;
             before.predictor_s = t_predict.elapsed().as_secs_f64();
             before.predictor_evaluations = spent.predictor_evaluations;
             let t_prebuild = Instant::now();
@@ -581,9 +580,92 @@ pub fn run_abduction_on(
         }
         None => Vec::new(),
     };
+    // The methods' sweeps are independent continuations (each pose starts from the same
+    // method's last one) on a shared, order-independent store: they run side by side, each with
+    // its own view of the store and its own workspace, and their poses are joined in method order.
+    let run_method = |(m, method): (usize, &SharingMethod)| {
+        let sweep = MethodSweep { loaded, setup, prepared, predicted: predicted.get(m), contact_settings: &contact_settings, newton: &newton, control, unit_names: &unit_names };
+        sweep.run(*method)
+    };
+    let swept: Vec<Result<(Vec<PoseResult>, SurfaceCounts), StudyError>> = if setup.sharing.methods.len() > 1 {
+        setup.sharing.methods.par_iter().enumerate().map(run_method).collect()
+    } else {
+        setup.sharing.methods.iter().enumerate().map(run_method).collect()
+    };
     let mut poses = Vec::new();
-    let mut emg_units = Vec::new();
-    for (m, method) in setup.sharing.methods.iter().enumerate() {
+    let mut counts = SurfaceCounts { solves: compliance.solves, solve_s: compliance.solve_s };
+    for method_sweep in swept {
+        let (method_poses, method_counts) = method_sweep?;
+        poses.extend(method_poses);
+        counts.solves += method_counts.solves;
+        counts.solve_s += method_counts.solve_s;
+    }
+    // The units the EMG method drives (from its first pose).
+    let emg_units: Vec<String> = poses
+        .iter()
+        .find(|p| p.method == SharingMethod::Emg.name())
+        .map(|p| p.muscles.iter().filter(|m| m.emg_driven).map(|m| m.name.clone()).collect())
+        .unwrap_or_default();
+    let sweep_s = t_sweep.elapsed().as_secs_f64();
+    times.compliance_s = counts.solve_s;
+    times.newton_s = sweep_s - counts.solve_s;
+    let compliance_solves = counts.solves;
+    let profile = SweepProfile::new(&poses, &prepared.times, sweep_s, &before);
+    let methods: Vec<&'static str> = setup.sharing.methods.iter().map(|m| m.name()).collect();
+    let motion = match &setup.motion {
+        Some(m) => Some(super::motion::muscle_work(m, &setup.poses, &setup.units, &setup.frame, head_radius_mm, &methods, &poses)?),
+        None => None,
+    };
+    Ok(AbductionResult {
+        poses,
+        methods,
+        unit_names,
+        emg_units,
+        body_weight_n,
+        frame: setup.frame,
+        mesh: super::mesh_summary(prepared),
+        times,
+        sweep_s,
+        compliance_solves,
+        total_s: t_start.elapsed().as_secs_f64() + prepared.times.mesh_s + prepared.times.assembly_s + prepared.times.factorisation_s,
+        profile,
+        motion,
+    })
+}
+
+/// Compliance work one view of the store did: unit loads solved and seconds spent.
+struct SurfaceCounts {
+    solves: usize,
+    solve_s: f64,
+}
+
+/// What one method's sweep over the poses reads: the study, the implant, the foundation
+/// predictor's answers for this method (if any) and the solver settings.
+struct MethodSweep<'a> {
+    loaded: &'a LoadedScenario,
+    setup: &'a AbductionSetup,
+    prepared: &'a PreparedImplant,
+    predicted: Option<&'a Vec<Option<(Vector3<f64>, Vec<usize>)>>>,
+    contact_settings: &'a ContactSettings,
+    newton: &'a NewtonSettings,
+    control: SweepControl<'a>,
+    unit_names: &'a [String],
+}
+
+impl MethodSweep<'_> {
+    /// Solves every pose of the sweep with `method`, each from the last converged one, on its
+    /// own view of the compliance store and its own contact workspace.
+    fn run(&self, method: SharingMethod) -> Result<(Vec<PoseResult>, SurfaceCounts), StudyError> {
+        let (loaded, setup, prepared, control) = (self.loaded, self.setup, self.prepared, self.control);
+        let (contact_settings, newton, unit_names) = (self.contact_settings, self.newton, self.unit_names);
+        let s = &loaded.scenario;
+        let head_radius_mm = setup.head_radius_mm;
+        let body_weight_n = setup.body_weight_n;
+        let seated = setup.frame.seated_head_centre_mm(head_radius_mm);
+        let mut compliance = prepared.compliance();
+        // The compliance among the contact nodes, carried from pose to pose (docs: ContactWorkspace).
+        let mut workspace = ContactWorkspace::new();
+        let mut poses = Vec::new();
         // The first pose starts from the seated head pressed 0.02 mm into the glenoid.
         let mut start = seated - setup.frame.normal() * 0.02;
         let mut warm: Vec<usize> = Vec::new();
@@ -596,8 +678,8 @@ pub fn run_abduction_on(
             if control.cancelled() {
                 return Err(StudyError::Cancelled);
             }
-            let sharing = pose_sharing(setup, *method, pose, &unit_names);
-            let input = pose_input(loaded, setup, *method, study_pose, &sharing, setup.stability.with_patch_deg(patch_deg));
+            let sharing = pose_sharing(setup, method, pose, &unit_names);
+            let input = pose_input(loaded, setup, method, study_pose, &sharing, setup.stability.with_patch_deg(patch_deg));
             let t_pose = Instant::now();
             let mut profile = PoseProfile::default();
             // The head seated rigidly along the resultant (sharing only): the start of a pose
@@ -626,7 +708,7 @@ pub fn run_abduction_on(
             // that pose's centre (the two models' offset is nearly the same at neighbouring
             // poses), or, without a converged neighbour, it is the start, with the nodes it presses.
             let mut pose_warm = warm.clone();
-            let prediction = predicted.get(m).and_then(|poses| poses[p].as_ref());
+            let prediction = self.predicted.and_then(|poses| poses[p].as_ref());
             if let Some((c_predicted, pressed)) = prediction {
                 match predicted_at_start {
                     Some(c_before) if !warm.is_empty() => pose_start = start + (c_predicted - c_before),
@@ -759,38 +841,11 @@ pub fn run_abduction_on(
             if let (Some(geometry), PoseStatus::Converged) = (&setup.impingement, result.status) {
                 result.impingement = Some(pose_impingement(geometry, &setup.units, pose, result.head_centre_mm.into(), &result.muscles));
             }
-            if *method == SharingMethod::Emg && emg_units.is_empty() {
-                emg_units = result.muscles.iter().filter(|m| m.emg_driven).map(|m| m.name.clone()).collect();
-            }
             poses.push(result);
             control.pose_done();
         }
+        Ok((poses, SurfaceCounts { solves: compliance.solves, solve_s: compliance.solve_s }))
     }
-    let sweep_s = t_sweep.elapsed().as_secs_f64();
-    times.compliance_s = compliance.solve_s;
-    times.newton_s = sweep_s - compliance.solve_s;
-    let compliance_solves = compliance.solves;
-    let profile = SweepProfile::new(&poses, &prepared.times, sweep_s, &before);
-    let methods: Vec<&'static str> = setup.sharing.methods.iter().map(|m| m.name()).collect();
-    let motion = match &setup.motion {
-        Some(m) => Some(super::motion::muscle_work(m, &setup.poses, &setup.units, &setup.frame, head_radius_mm, &methods, &poses)?),
-        None => None,
-    };
-    Ok(AbductionResult {
-        poses,
-        methods,
-        unit_names,
-        emg_units,
-        body_weight_n,
-        frame: setup.frame,
-        mesh: super::mesh_summary(prepared),
-        times,
-        sweep_s,
-        compliance_solves,
-        total_s: t_start.elapsed().as_secs_f64() + prepared.times.mesh_s + prepared.times.assembly_s + prepared.times.factorisation_s,
-        profile,
-        motion,
-    })
 }
 
 /// The sharing of `method` at `pose` (the EMG targets at its elevation, held at the table's ends).
@@ -843,11 +898,10 @@ fn pose_input<'a>(
 /// `None` where it did not converge or the rim check stops the pose. Each pose starts from the
 /// last predicted one, or from the rigid seat when that is farther than [`LARGE_STEP_MM`] (the
 /// `auto` rule); what it spent is added to `spent`.
-#[allow(clippy::too_many_arguments)]
 fn predict_sweep(
     loaded: &LoadedScenario,
     setup: &AbductionSetup,
-    compliance: &mut SurfaceCompliance,
+    prepared: &PreparedImplant,
     newton: &NewtonSettings,
     modulus_n_per_mm3: f64,
     control: SweepControl,
@@ -855,8 +909,10 @@ fn predict_sweep(
     spent: &mut PoseProfile,
 ) -> Result<Vec<Vec<Option<(Vector3<f64>, Vec<usize>)>>>, StudyError> {
     let seated = setup.frame.seated_head_centre_mm(setup.head_radius_mm) - setup.frame.normal() * 0.02;
-    let mut out = Vec::new();
-    for method in &setup.sharing.methods {
+    // One method's pass (the methods' passes are independent and run side by side).
+    let predict_method = |method: &SharingMethod| -> Result<(Vec<Option<(Vector3<f64>, Vec<usize>)>>, PoseProfile), StudyError> {
+        let mut compliance = prepared.compliance();
+        let mut spent = PoseProfile::default();
         let mut last: Option<Vector3<f64>> = None;
         let mut per_pose = Vec::new();
         for pose in &setup.poses {
@@ -881,12 +937,19 @@ fn predict_sweep(
                 Some(c) if (seat.head_centre_mm - c).norm() <= LARGE_STEP_MM => c,
                 _ => seat.head_centre_mm,
             };
-            let prediction = foundation_predictor(&input, compliance, start, modulus_n_per_mm3, newton, control.cancel, spent);
+            let prediction = foundation_predictor(&input, &mut compliance, start, modulus_n_per_mm3, newton, control.cancel, &mut spent);
             if let Some((c, _)) = &prediction {
                 last = Some(*c);
             }
             per_pose.push(prediction);
         }
+        Ok((per_pose, spent))
+    };
+    let passes: Vec<_> = setup.sharing.methods.par_iter().map(predict_method).collect();
+    let mut out = Vec::new();
+    for pass in passes {
+        let (per_pose, method_spent) = pass?;
+        spent.add(&method_spent);
         out.push(per_pose);
     }
     Ok(out)
