@@ -43,6 +43,7 @@ pub use foundation::{foundation_modulus_n_per_mm3, solve_foundation_contact, sol
 pub use head_shape::{HeadPose, HeadShape, MeshHead, Projection};
 
 use faer::Mat;
+use rayon::prelude::*;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use crate::mesh::GlenoidMesh;
@@ -727,15 +728,20 @@ fn assemble_state(
     })
 }
 
-/// G b for the n × n column-major G_AA and an n × q matrix b (faer, one thread: the matrices of
-/// one contact solve are small).
+/// G b for the n × n column-major G_AA and an n × q matrix b (faer; on the pool's threads when
+/// G_AA is large: the product splits the rows of the result, never a sum, so the values do not
+/// depend on the threads).
 fn compliance_times(g: &[f64], b: &Mat<f64>) -> Mat<f64> {
     let n = b.nrows();
     let mut out = Mat::<f64>::zeros(n, b.ncols());
     let g = faer::MatRef::from_column_major_slice(g, n, n);
-    faer::linalg::matmul::matmul(&mut out, faer::Accum::Replace, g, b, 1.0, faer::Par::Seq);
+    let par = if n >= PARALLEL_PRODUCT_ROWS { faer::Par::rayon(rayon::current_num_threads()) } else { faer::Par::Seq };
+    faer::linalg::matmul::matmul(&mut out, faer::Accum::Replace, g, b, 1.0, par);
     out
 }
+
+/// Rows of G_AA from which its products run on the pool's threads.
+const PARALLEL_PRODUCT_ROWS: usize = 600;
 
 /// The 3 × 3 block of rows 3r..3r+3 of a 3m × 3 matrix.
 fn row_block(a: &Mat<f64>, r: usize) -> Matrix3<f64> {
@@ -867,6 +873,12 @@ fn delassus_entry(block: &[f64], nm: &Vector3<f64>, nk: &Vector3<f64>) -> f64 {
 const BOUND_SLACK: f64 = 1e-9;
 const BOUND_SLACK_MM: f64 = 1e-15;
 
+/// Work per parallel task in the contact solve's dense passes (enough that a task outweighs its
+/// scheduling: a few tens of microseconds).
+const FILL_COLUMNS_PER_TASK: usize = 16;
+const BOUND_ROWS_PER_TASK: usize = 512;
+const GAP_ROWS_PER_TASK: usize = 128;
+
 impl<'c> Lcp<'c> {
     fn new(cands: &'c Candidates, workspace: &'c mut ContactWorkspace, gap_tolerance_mm: f64) -> Self {
         let n = cands.nodes.len();
@@ -916,21 +928,30 @@ impl<'c> Lcp<'c> {
         self.fill(set);
     }
 
-    /// Computes the Delassus entries of the columns of `set` in the near rows they lack.
+    /// Computes the Delassus entries of the columns of `set` in the near rows they lack, the
+    /// columns in parallel (each entry is computed alone, so the values do not depend on the
+    /// threads).
     fn fill(&mut self, set: &[usize]) {
         let n = self.candidates.len();
-        for &k in set {
-            if self.filled[k] == self.near_list.len() {
-                continue;
+        let rows_now = self.near_list.len();
+        let mut todo: Vec<(usize, Vec<f64>)> = set
+            .iter()
+            .filter(|&&k| self.filled[k] < rows_now)
+            .map(|&k| (k, self.columns[k].take().unwrap_or_else(|| vec![0.0; n])))
+            .collect();
+        let (filled, near_list, slots, normals, candidates) = (&self.filled, &self.near_list, &self.slots, self.normals, self.candidates);
+        let workspace: &ContactWorkspace = self.workspace;
+        todo.par_iter_mut().with_min_len(FILL_COLUMNS_PER_TASK).for_each(|(k, column)| {
+            let nk = normals[*k];
+            let blocks = workspace.blocks_of(candidates[*k]);
+            for &m in &near_list[filled[*k]..] {
+                let at = slots[m];
+                column[m] = delassus_entry(&blocks[at..at + 9], &normals[m], &nk);
             }
-            let nk = self.normals[k];
-            let blocks = self.workspace.blocks_of(self.candidates[k]);
-            let column = self.columns[k].get_or_insert_with(|| vec![0.0; n]);
-            for &m in &self.near_list[self.filled[k]..] {
-                let at = self.slots[m];
-                column[m] = delassus_entry(&blocks[at..at + 9], &self.normals[m], &nk);
-            }
-            self.filled[k] = self.near_list.len();
+        });
+        for (k, column) in todo {
+            self.columns[k] = Some(column);
+            self.filled[k] = rows_now;
         }
     }
 
@@ -952,15 +973,20 @@ impl<'c> Lcp<'c> {
         Ok(((0..set.len()).map(|r| z[(r, 0)]).collect(), Some(factor)))
     }
 
-    /// bₘ = Σₖ ‖Gₘⱼ‖_F |λₖ| over the set, with its slack: |gₘ − g⁰ₘ| ≤ bₘ at every candidate.
+    /// bₘ = Σₖ ‖Gₘⱼ‖_F |λₖ| over the set, with its slack: |gₘ − g⁰ₘ| ≤ bₘ at every candidate
+    /// (rows in parallel chunks, each row summed in the set's order).
     fn displacement_bounds(&self, set: &[usize], lambda: &[f64]) -> Vec<f64> {
         let mut bound = vec![0.0; self.candidates.len()];
-        for (&k, &l) in set.iter().zip(lambda) {
-            let norms = self.norms[k].as_ref().expect("prepared");
-            for (b, nm) in bound.iter_mut().zip(norms) {
-                *b += nm * l.abs();
+        let columns: Vec<(&[f64], f64)> = set.iter().zip(lambda).map(|(&k, &l)| (&self.norms[k].as_ref().expect("prepared")[..], l.abs())).collect();
+        bound.par_chunks_mut(BOUND_ROWS_PER_TASK).enumerate().for_each(|(chunk, rows)| {
+            let first = chunk * BOUND_ROWS_PER_TASK;
+            let last = first + rows.len();
+            for (norms, l) in &columns {
+                for (b, nm) in rows.iter_mut().zip(&norms[first..last]) {
+                    *b += nm * l;
+                }
             }
-        }
+        });
         bound.iter_mut().for_each(|b| *b = *b * (1.0 + BOUND_SLACK) + BOUND_SLACK_MM);
         bound
     }
@@ -985,14 +1011,23 @@ impl<'c> Lcp<'c> {
             (0..self.candidates.len()).filter(|&m| !self.near[m] && self.gap0[m] - bound[m] < -self.gap_tolerance_mm).collect();
         self.make_near(&uncleared, set);
         let mut g: Vec<f64> = self.gap0.iter().zip(&bound).map(|(g0, b)| g0 - b).collect();
-        for &m in &self.near_list {
-            g[m] = self.gap0[m];
-        }
-        for (&k, &l) in set.iter().zip(lambda) {
-            let col = self.columns[k].as_ref().expect("prepared");
-            for &m in &self.near_list {
-                g[m] += col[m] * l;
-            }
+        let columns: Vec<(&[f64], f64)> = set.iter().zip(lambda).map(|(&k, &l)| (&self.columns[k].as_ref().expect("prepared")[..], l)).collect();
+        // Each near row summed in the set's order (chunks of rows in parallel).
+        let near_gaps: Vec<f64> = self
+            .near_list
+            .par_chunks(GAP_ROWS_PER_TASK)
+            .flat_map_iter(|rows| {
+                let mut sums: Vec<f64> = rows.iter().map(|&m| self.gap0[m]).collect();
+                for (col, l) in &columns {
+                    for (sum, &m) in sums.iter_mut().zip(rows) {
+                        *sum += col[m] * l;
+                    }
+                }
+                sums
+            })
+            .collect();
+        for (&m, value) in self.near_list.iter().zip(near_gaps) {
+            g[m] = value;
         }
         g
     }

@@ -13,6 +13,7 @@
 //! what was held before, so results do not depend on the order of solves.
 
 use nalgebra::{Rotation3, Vector3};
+use rayon::prelude::*;
 
 use super::{ArticularSurface, ContactSettings, ContactState, HeadPose, HeadShape, SurfaceCompliance};
 
@@ -25,6 +26,9 @@ const SLACK_NODES: usize = 256;
 /// than half of the slots are holes, when the columns are compacted. Dropping rows this way
 /// costs nothing per solve; compacting at every drop copied every held column.
 const HOLE: usize = usize::MAX;
+
+/// Column nodes per parallel task when G_AA is copied out.
+const SQUARE_COLUMNS_PER_TASK: usize = 16;
 
 /// What identifies a contact solve's answer: the surface and the head's shape (by address), the
 /// head centre and orientation, and the settings (all compared bit for bit).
@@ -250,15 +254,19 @@ impl ContactWorkspace {
         if self.square_nodes != nodes {
             self.square_nodes = nodes.to_vec();
             let slots: Vec<usize> = nodes.iter().map(|&i| 9 * self.row_of[i]).collect();
+            let n = 3 * nodes.len();
             self.square.clear();
-            for &j in nodes {
-                let column = &self.columns[self.col_of[j]];
+            self.square.resize(n * n, 0.0);
+            // Column node s fills columns 3s..3s + 3 (copies: any split over threads gives the same).
+            let (columns, col_of) = (&self.columns, &self.col_of);
+            self.square.par_chunks_mut(3 * n).zip(nodes).with_min_len(SQUARE_COLUMNS_PER_TASK).for_each(|(out, &j)| {
+                let column = &columns[col_of[j]];
                 for d in 0..3 {
-                    for &slot in &slots {
-                        self.square.extend_from_slice(&column[slot + 3 * d..slot + 3 * d + 3]);
+                    for (r, &slot) in slots.iter().enumerate() {
+                        out[d * n + 3 * r..d * n + 3 * r + 3].copy_from_slice(&column[slot + 3 * d..slot + 3 * d + 3]);
                     }
                 }
-            }
+            });
         }
         &self.square
     }
