@@ -488,7 +488,7 @@ struct LcpSolution {
 }
 
 /// The Cholesky factor L of D restricted to an active set, D_AA = LLᵀ (dense, faer, one thread:
-/// the matrix of one contact solve is small).
+/// on the pool's threads it measured no faster).
 struct DelassusFactor {
     l: Mat<f64>,
 }
@@ -735,9 +735,14 @@ fn compliance_times(g: &[f64], b: &Mat<f64>) -> Mat<f64> {
     let n = b.nrows();
     let mut out = Mat::<f64>::zeros(n, b.ncols());
     let g = faer::MatRef::from_column_major_slice(g, n, n);
-    let par = if n >= PARALLEL_PRODUCT_ROWS { faer::Par::rayon(rayon::current_num_threads()) } else { faer::Par::Seq };
-    faer::linalg::matmul::matmul(&mut out, faer::Accum::Replace, g, b, 1.0, par);
+    faer::linalg::matmul::matmul(&mut out, faer::Accum::Replace, g, b, 1.0, pool_par(n));
     out
+}
+
+/// faer's parallelism for a dense step of the contact solve on `rows` rows of G_AA: the pool's
+/// threads when large, else one.
+fn pool_par(rows: usize) -> faer::Par {
+    if rows >= PARALLEL_PRODUCT_ROWS { faer::Par::rayon(rayon::current_num_threads()) } else { faer::Par::Seq }
 }
 
 /// Rows of G_AA from which its products run on the pool's threads.
@@ -849,13 +854,15 @@ struct Lcp<'c> {
     /// `near_list[..filled[k]]` (others zero).
     columns: Vec<Option<Vec<f64>>>,
     filled: Vec<usize>,
-    /// ‖Gₘⱼ‖_F of column k over every candidate m.
-    norms: Vec<Option<Vec<f64>>>,
+    /// The last bounds computed, with the set and λ they were computed for (the largest
+    /// displacement's test reuses those of the last gaps).
+    last_bounds: Option<(Vec<usize>, Vec<f64>, Vec<f64>)>,
     /// Candidates whose gaps are computed exactly, flagged and in the order they became so.
     near: Vec<bool>,
     near_list: Vec<usize>,
-    /// 9 × the workspace row slot of each candidate.
+    /// 9 × the workspace row slot of each candidate, and the slot itself.
     slots: Vec<usize>,
+    row_slots: Vec<usize>,
     /// G₍candidates, set₎ as workspace by this and earlier solves.
     workspace: &'c mut ContactWorkspace,
 }
@@ -889,10 +896,11 @@ impl<'c> Lcp<'c> {
             gap_tolerance_mm,
             columns: vec![None; n],
             filled: vec![0; n],
-            norms: vec![None; n],
+            last_bounds: None,
             near: vec![false; n],
             near_list: Vec::new(),
             slots: Vec::new(),
+            row_slots: Vec::new(),
             workspace,
         }
     }
@@ -914,15 +922,12 @@ impl<'c> Lcp<'c> {
         compliance.mark_read(&need);
         let set_nodes: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
         self.workspace.cover(compliance, self.candidates, &set_nodes);
-        self.slots = self.candidates.iter().map(|&i| 9 * self.workspace.row(i)).collect();
+        self.row_slots = self.candidates.iter().map(|&i| self.workspace.row(i)).collect();
+        self.slots = self.row_slots.iter().map(|&r| 9 * r).collect();
         for &k in set {
             if !self.near[k] {
                 self.near[k] = true;
                 self.near_list.push(k);
-            }
-            if self.norms[k].is_none() {
-                let held = self.workspace.norms_of(self.candidates[k]);
-                self.norms[k] = Some(self.slots.iter().map(|&at| held[at / 9]).collect());
             }
         }
         self.fill(set);
@@ -975,19 +980,26 @@ impl<'c> Lcp<'c> {
 
     /// bₘ = Σₖ ‖Gₘⱼ‖_F |λₖ| over the set, with its slack: |gₘ − g⁰ₘ| ≤ bₘ at every candidate
     /// (rows in parallel chunks, each row summed in the set's order).
-    fn displacement_bounds(&self, set: &[usize], lambda: &[f64]) -> Vec<f64> {
+    fn displacement_bounds(&mut self, set: &[usize], lambda: &[f64]) -> Vec<f64> {
+        if let Some((last_set, last_lambda, bound)) = &self.last_bounds {
+            if last_set == set && last_lambda == lambda {
+                return bound.clone();
+            }
+        }
         let mut bound = vec![0.0; self.candidates.len()];
-        let columns: Vec<(&[f64], f64)> = set.iter().zip(lambda).map(|(&k, &l)| (&self.norms[k].as_ref().expect("prepared")[..], l.abs())).collect();
+        let columns: Vec<(&[f32], f64)> = set.iter().zip(lambda).map(|(&k, &l)| (self.workspace.norms_of(self.candidates[k]), l.abs())).collect();
+        let row_slots = &self.row_slots;
         bound.par_chunks_mut(BOUND_ROWS_PER_TASK).enumerate().for_each(|(chunk, rows)| {
             let first = chunk * BOUND_ROWS_PER_TASK;
             let last = first + rows.len();
             for (norms, l) in &columns {
-                for (b, nm) in rows.iter_mut().zip(&norms[first..last]) {
-                    *b += nm * l;
+                for (b, &r) in rows.iter_mut().zip(&row_slots[first..last]) {
+                    *b += f64::from(norms[r]) * l;
                 }
             }
         });
         bound.iter_mut().for_each(|b| *b = *b * (1.0 + BOUND_SLACK) + BOUND_SLACK_MM);
+        self.last_bounds = Some((set.to_vec(), lambda.to_vec(), bound.clone()));
         bound
     }
 
@@ -1377,7 +1389,8 @@ mod tests {
                     let r = workspace.row(i);
                     let g = compliance.block(i, j);
                     assert_eq!(&blocks[9 * r..9 * r + 9], g.as_slice());
-                    assert_eq!(norms[r], g.norm());
+                    assert_eq!(norms[r], workspace::round_up_to_f32(g.norm()));
+                    assert!(f64::from(norms[r]) >= g.norm());
                 }
             }
         };

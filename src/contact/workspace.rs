@@ -75,9 +75,10 @@ pub struct ContactWorkspace {
     /// Per held column node j: the blocks G_{rows[r], j} one after the other, (G_{rows[r], j})ₖd at
     /// 9r + 3d + k (a candidate's block is 9 neighbouring numbers).
     columns: Vec<Vec<f64>>,
-    /// Per held column node j: the Frobenius norms ‖G_{rows[r], j}‖_F at r, which bound
-    /// |aᵀ G_{rows[r], j} b| for unit a, b (the contact solve's test of far candidates).
-    norms: Vec<Vec<f64>>,
+    /// Per held column node j: the Frobenius norms ‖G_{rows[r], j}‖_F at r, rounded up to single
+    /// precision, which bound |aᵀ G_{rows[r], j} b| for unit a, b (the contact solve's test of far
+    /// candidates reads them at every solve: half the bytes of doubles).
+    norms: Vec<Vec<f32>>,
     /// The nodes of the last [`Self::square`] and its answer (column-major): a Newton run's
     /// iterates mostly keep their active set.
     square_nodes: Vec<usize>,
@@ -170,7 +171,7 @@ impl ContactWorkspace {
                 self.col_of[j] = self.cols.len();
                 self.cols.push(j);
                 let mut column = vec![0.0; 9 * self.rows.len()];
-                let mut norms = vec![0.0; self.rows.len()];
+                let mut norms = vec![0.0f32; self.rows.len()];
                 write_blocks(&mut column, &mut norms, &g, s, &live);
                 self.columns.push(column);
                 self.norms.push(norms);
@@ -244,7 +245,7 @@ impl ContactWorkspace {
     }
 
     /// ‖G_{rows[r], j}‖_F of column node j over the held rows (at r).
-    pub(super) fn norms_of(&self, j: usize) -> &[f64] {
+    pub(super) fn norms_of(&self, j: usize) -> &[f32] {
         &self.norms[self.col_of[j]]
     }
 
@@ -272,9 +273,15 @@ impl ContactWorkspace {
     }
 }
 
+/// The smallest single-precision number not below `value` (≥ 0).
+pub(super) fn round_up_to_f32(value: f64) -> f32 {
+    let rounded = value as f32;
+    if f64::from(rounded) < value { rounded.next_up() } else { rounded }
+}
+
 /// Writes the blocks of column s of a gathered matrix `g` (whose rows are the nodes of `live`,
 /// in order) into `column` at their slots ((G)ₖd of slot r at 9r + 3d + k), their norms to `norms`.
-fn write_blocks(column: &mut [f64], norms: &mut [f64], g: &faer::Mat<f64>, s: usize, live: &[(usize, usize)]) {
+fn write_blocks(column: &mut [f64], norms: &mut [f32], g: &faer::Mat<f64>, s: usize, live: &[(usize, usize)]) {
     let parts: [&[f64]; 3] = std::array::from_fn(|d| g.col_as_slice(3 * s + d));
     for (r, &(slot, _)) in live.iter().enumerate() {
         let mut squares = 0.0;
@@ -283,13 +290,13 @@ fn write_blocks(column: &mut [f64], norms: &mut [f64], g: &faer::Mat<f64>, s: us
             squares += block_column.iter().map(|v| v * v).sum::<f64>();
             column[9 * slot + 3 * d..9 * slot + 3 * d + 3].copy_from_slice(block_column);
         }
-        norms[slot] = squares.sqrt();
+        norms[slot] = round_up_to_f32(squares.sqrt());
     }
 }
 
 /// Appends the blocks of column s of a gathered 3r × 3c matrix `g` (its `rows` rows) to `column`,
 /// block after block: (G)ₖd of row r at 9r + 3d + k, and each block's Frobenius norm to `norms`.
-fn append_blocks(column: &mut Vec<f64>, norms: &mut Vec<f64>, g: &faer::Mat<f64>, s: usize, rows: usize) {
+fn append_blocks(column: &mut Vec<f64>, norms: &mut Vec<f32>, g: &faer::Mat<f64>, s: usize, rows: usize) {
     let parts: [&[f64]; 3] = std::array::from_fn(|d| g.col_as_slice(3 * s + d));
     for r in 0..rows {
         let mut squares = 0.0;
@@ -298,6 +305,6 @@ fn append_blocks(column: &mut Vec<f64>, norms: &mut Vec<f64>, g: &faer::Mat<f64>
             squares += block_column.iter().map(|v| v * v).sum::<f64>();
             column.extend_from_slice(block_column);
         }
-        norms.push(squares.sqrt());
+        norms.push(round_up_to_f32(squares.sqrt()));
     }
 }
