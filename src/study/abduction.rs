@@ -45,7 +45,7 @@ use crate::solve::pose::{
 };
 use crate::solve::{NewtonControl, NewtonRecord, NewtonSettings};
 
-use super::profile::{BeforeSweep, SweepProfile};
+use super::profile::{SweepPhases, SweepProfile};
 use super::{contact_summary, prepare_implant, PhaseTimes, PreparedImplant, StudyError};
 
 /// Fraction of body mass in the whole arm (Winter 2005; `reference/arm_inertia.csv`).
@@ -562,20 +562,20 @@ pub fn run_abduction_on(
         let material = Material { young_modulus_mpa: s.material.young_modulus_mpa, poisson_ratio: s.material.poisson_ratio };
         foundation_modulus_n_per_mm3(&material, s.implant.thickness_mm)
     });
-    let mut before = BeforeSweep::default();
+    let mut phases = SweepPhases::default();
     let predicted = match modulus {
         Some(k) => {
             let t_predict = Instant::now();
             let mut spent = PoseProfile::default();
             let predicted = predict_sweep(loaded, setup, prepared, &newton, k, control, &unit_names, &mut spent)?;
-            before.predictor_s = t_predict.elapsed().as_secs_f64();
-            before.predictor_evaluations = spent.predictor_evaluations;
+            phases.predictor_s = t_predict.elapsed().as_secs_f64();
+            phases.predictor_evaluations = spent.predictor_evaluations;
             let t_prebuild = Instant::now();
             let (blocks0, tiles0) = (compliance.blocks_built, compliance.tiles_built);
             compliance.ensure_groups(&pressed_with_rings(&prepared.surface, &predicted));
-            before.prebuild_s = t_prebuild.elapsed().as_secs_f64();
-            before.prebuild_blocks = compliance.blocks_built - blocks0;
-            before.prebuild_tiles = compliance.tiles_built - tiles0;
+            phases.prebuild_s = t_prebuild.elapsed().as_secs_f64();
+            phases.prebuild_blocks = compliance.blocks_built - blocks0;
+            phases.prebuild_tiles = compliance.tiles_built - tiles0;
             predicted
         }
         None => Vec::new(),
@@ -587,11 +587,13 @@ pub fn run_abduction_on(
         let sweep = MethodSweep { loaded, setup, prepared, predicted: predicted.get(m), contact_settings: &contact_settings, newton: &newton, control, unit_names: &unit_names };
         sweep.run(*method)
     };
+    let t_poses = Instant::now();
     let swept: Vec<Result<(Vec<PoseResult>, SurfaceCounts), StudyError>> = if setup.sharing.methods.len() > 1 {
         setup.sharing.methods.par_iter().enumerate().map(run_method).collect()
     } else {
         setup.sharing.methods.iter().enumerate().map(run_method).collect()
     };
+    phases.poses_s = t_poses.elapsed().as_secs_f64();
     let mut poses = Vec::new();
     let mut counts = SurfaceCounts { solves: compliance.solves, solve_s: compliance.solve_s };
     for method_sweep in swept {
@@ -610,7 +612,7 @@ pub fn run_abduction_on(
     times.compliance_s = counts.solve_s;
     times.newton_s = sweep_s - counts.solve_s;
     let compliance_solves = counts.solves;
-    let profile = SweepProfile::new(&poses, &prepared.times, sweep_s, &before);
+    let profile = SweepProfile::new(&poses, &prepared.times, sweep_s, &phases);
     let methods: Vec<&'static str> = setup.sharing.methods.iter().map(|m| m.name()).collect();
     let motion = match &setup.motion {
         Some(m) => Some(super::motion::muscle_work(m, &setup.poses, &setup.units, &setup.frame, head_radius_mm, &methods, &poses)?),

@@ -1,8 +1,10 @@
 //! Where a sweep's time went: the per-pose profiles ([`PoseProfile`]) summed per phase, with
 //! the implant's preparation, so that a user sees why a study is slow (README, "Reading the
-//! profile"). Every time is wall time in seconds on the thread that ran the sweep; the
-//! phases are disjoint, and `other_s` is what the sweep spent outside them (muscle paths,
-//! assembly, the record of each pose).
+//! profile"). Every time is wall time in seconds on the thread that ran it; the phases are
+//! disjoint, and `other_s` is what the sweep spent outside them (muscle paths, assembly, the
+//! record of each pose). The methods' sweeps run side by side on the pool, so with more than one
+//! thread the per-pose times of two methods overlap: `poses_s` is the pose phase's wall time,
+//! and the pose totals add the threads' times.
 
 use serde::{Deserialize, Serialize};
 
@@ -40,6 +42,10 @@ pub struct SweepProfile {
     pub prebuild_blocks: usize,
     #[serde(default)]
     pub prebuild_tiles: usize,
+    /// Wall time of the pose phase (every method's sweep), s: the sum of the poses' wall times
+    /// when one thread runs them, less when the methods run side by side.
+    #[serde(default)]
+    pub poses_s: f64,
     /// Sum over poses of each phase (see [`PoseProfile`]).
     pub totals: PoseProfile,
     /// Newton iterations and line-search halvings over all poses.
@@ -47,7 +53,8 @@ pub struct SweepProfile {
     pub line_search_cuts: usize,
     /// Poses that converged only on the retry from the restart.
     pub restarted: usize,
-    /// sweep_s minus the phases of `totals`, s.
+    /// What the poses spent outside the phases of `totals` (their wall times minus those phases),
+    /// plus the sweep's time outside the predictor, the prebuild and the pose phase, s.
     pub other_s: f64,
     /// Median and largest wall time of a converged pose, largest of any pose, s.
     pub median_converged_pose_s: f64,
@@ -60,7 +67,7 @@ pub struct SweepProfile {
 impl SweepProfile {
     /// The profile of `poses`, solved in `sweep_s` on an implant prepared in `times`, after the
     /// predictor pass and the compliance prebuild of `before`.
-    pub fn new(poses: &[PoseResult], times: &PhaseTimes, sweep_s: f64, before: &BeforeSweep) -> Self {
+    pub fn new(poses: &[PoseResult], times: &PhaseTimes, sweep_s: f64, phases: &SweepPhases) -> Self {
         let mut totals = PoseProfile::default();
         for p in poses {
             totals.add(&p.profile);
@@ -74,11 +81,12 @@ impl SweepProfile {
             assembly_s: times.assembly_s,
             factorisation_s: times.factorisation_s,
             sweep_s,
-            predictor_s: before.predictor_s,
-            predictor_evaluations: before.predictor_evaluations,
-            prebuild_s: before.prebuild_s,
-            prebuild_blocks: before.prebuild_blocks,
-            prebuild_tiles: before.prebuild_tiles,
+            predictor_s: phases.predictor_s,
+            predictor_evaluations: phases.predictor_evaluations,
+            prebuild_s: phases.prebuild_s,
+            prebuild_blocks: phases.prebuild_blocks,
+            prebuild_tiles: phases.prebuild_tiles,
+            poses_s: phases.poses_s,
             poses: poses.len(),
             converged: converged_s.len(),
             beyond_rim: poses.iter().filter(|p| p.status == PoseStatus::BeyondRim).count(),
@@ -86,7 +94,8 @@ impl SweepProfile {
             newton_iterations: poses.iter().map(|p| p.record.iterations).sum(),
             line_search_cuts: poses.iter().map(|p| p.record.line_search_cuts).sum(),
             restarted: poses.iter().filter(|p| p.record.restarted).count(),
-            other_s: sweep_s - totals.sharing_s - totals.contact_s - totals.compliance_s - before.predictor_s - before.prebuild_s,
+            other_s: (totals.wall_s - totals.sharing_s - totals.contact_s - totals.compliance_s)
+                + (sweep_s - phases.predictor_s - phases.prebuild_s - phases.poses_s),
             median_converged_pose_s: median(&converged_s),
             max_converged_pose_s: converged_s.last().copied().unwrap_or(f64::NAN),
             max_pose_s: slowest.map_or(f64::NAN, |p| p.profile.wall_s),
@@ -102,7 +111,7 @@ impl SweepProfile {
     /// A one-line summary of where the time went (report, command line).
     pub fn describe(&self) -> String {
         format!(
-            "sweep {:.1} s over {} poses: predictor {:.1} s ({} evaluations), compliance prebuild {:.1} s ({} blocks, {} tiles), poses: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; median converged pose {:.0} ms, slowest {:.0} ms ({}); factorisation {:.1} s",
+            "sweep {:.1} s over {} poses: predictor {:.1} s ({} evaluations), compliance prebuild {:.1} s ({} blocks, {} tiles), poses {:.1} s: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; median converged pose {:.0} ms, slowest {:.0} ms ({}); factorisation {:.1} s",
             self.sweep_s,
             self.poses,
             self.predictor_s,
@@ -110,6 +119,7 @@ impl SweepProfile {
             self.prebuild_s,
             self.prebuild_blocks,
             self.prebuild_tiles,
+            self.poses_s,
             self.totals.describe_phases(),
             self.other_s,
             self.newton_iterations,
@@ -122,11 +132,13 @@ impl SweepProfile {
     }
 }
 
-/// What a sweep spent before its poses: the foundation predictor's pass and the compliance
-/// built for the patches it predicts.
+/// The wall times of a sweep's phases: before the poses, the foundation predictor's pass and the
+/// compliance built for the patches it predicts; then the pose phase.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct BeforeSweep {
+pub struct SweepPhases {
     pub predictor_s: f64,
+    /// Wall time of the pose phase, s.
+    pub poses_s: f64,
     pub predictor_evaluations: usize,
     pub prebuild_s: f64,
     pub prebuild_blocks: usize,
@@ -163,6 +175,9 @@ pub struct StudyProfile {
     #[serde(default)]
     pub prebuild_tiles: usize,
     pub totals: PoseProfile,
+    /// The pose phases' wall times summed over variants, s.
+    #[serde(default)]
+    pub poses_s: f64,
     pub other_s: f64,
     pub newton_iterations: usize,
     pub line_search_cuts: usize,
@@ -196,6 +211,7 @@ impl StudyProfile {
             prebuild_blocks: count(|p| p.prebuild_blocks),
             prebuild_tiles: count(|p| p.prebuild_tiles),
             totals,
+            poses_s: seconds(|p| p.poses_s),
             other_s: seconds(|p| p.other_s),
             newton_iterations: count(|p| p.newton_iterations),
             line_search_cuts: count(|p| p.line_search_cuts),
@@ -207,7 +223,7 @@ impl StudyProfile {
     /// A one-line summary (study report).
     pub fn describe(&self) -> String {
         format!(
-            "{} variants, {} poses ({} converged, {} beyond the rim), sweeps {:.1} s in all: predictor {:.1} s, compliance prebuild {:.1} s ({} blocks, {} tiles), poses: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; slowest variant {}; slowest pose {}",
+            "{} variants, {} poses ({} converged, {} beyond the rim), sweeps {:.1} s in all: predictor {:.1} s, compliance prebuild {:.1} s ({} blocks, {} tiles), poses {:.1} s: {}, other {:.1} s; {} Newton iterations, {} line-search cuts; slowest variant {}; slowest pose {}",
             self.variants,
             self.poses,
             self.converged,
@@ -217,6 +233,7 @@ impl StudyProfile {
             self.prebuild_s,
             self.prebuild_blocks,
             self.prebuild_tiles,
+            self.poses_s,
             self.totals.describe_phases(),
             self.other_s,
             self.newton_iterations,
