@@ -25,7 +25,7 @@ use rayon::prelude::*;
 use nalgebra::{Rotation3, Vector3};
 use serde::Serialize;
 
-use crate::contact::{foundation_modulus_n_per_mm3, ArticularSurface, ContactSettings, ContactWorkspace, HeadPose, HeadShape};
+use crate::contact::{foundation_modulus_n_per_mm3, ArticularSurface, ContactSettings, ContactWorkspace, HeadPose, HeadShape, SurfaceCompliance};
 use crate::fe::Material;
 use crate::geometry::{ArmPose, GlenoidFrame, HumeralCut, Kinematics, GRAVITY_M_PER_S2};
 use crate::geometry::frames::scapula_mesh_vertex_from_tsm;
@@ -554,53 +554,32 @@ pub fn run_abduction_on(
         increment_tolerance_mm: s.solver.increment_tolerance_mm,
     };
     let unit_names: Vec<String> = setup.units.iter().map(|u| u.name.clone()).collect();
-    let mut compliance = prepared.compliance();
     let t_sweep = Instant::now();
     // The foundation predictor (needs the layer's thickness: generated implants only) and the
-    // compliance of the patches it predicts, each a phase before the poses.
+    // compliance of the patches it predicts, each a phase before the method's poses.
     let modulus = (s.solver.predictor == Predictor::Foundation && loaded.mesh_path().is_none()).then(|| {
         let material = Material { young_modulus_mpa: s.material.young_modulus_mpa, poisson_ratio: s.material.poisson_ratio };
         foundation_modulus_n_per_mm3(&material, s.implant.thickness_mm)
     });
-    let mut phases = SweepPhases::default();
-    let predicted = match modulus {
-        Some(k) => {
-            let t_predict = Instant::now();
-            let mut spent = PoseProfile::default();
-            let predicted = predict_sweep(loaded, setup, prepared, &newton, k, control, &unit_names, &mut spent)?;
-            phases.predictor_s = t_predict.elapsed().as_secs_f64();
-            phases.predictor_evaluations = spent.predictor_evaluations;
-            let t_prebuild = Instant::now();
-            let (blocks0, tiles0) = (compliance.blocks_built, compliance.tiles_built);
-            compliance.ensure_groups(&pressed_with_rings(&prepared.surface, &predicted));
-            phases.prebuild_s = t_prebuild.elapsed().as_secs_f64();
-            phases.prebuild_blocks = compliance.blocks_built - blocks0;
-            phases.prebuild_tiles = compliance.tiles_built - tiles0;
-            predicted
-        }
-        None => Vec::new(),
-    };
-    // The methods' sweeps are independent continuations (each pose starts from the same
-    // method's last one) on a shared, order-independent store: they run side by side, each with
-    // its own view of the store and its own workspace, and their poses are joined in method order.
-    let run_method = |(m, method): (usize, &SharingMethod)| {
-        let sweep = MethodSweep { loaded, setup, prepared, predicted: predicted.get(m), contact_settings: &contact_settings, newton: &newton, control, unit_names: &unit_names };
-        sweep.run(*method)
-    };
-    let t_poses = Instant::now();
-    let swept: Vec<Result<(Vec<PoseResult>, SurfaceCounts), StudyError>> = if setup.sharing.methods.len() > 1 {
-        setup.sharing.methods.par_iter().enumerate().map(run_method).collect()
+    // The methods' sweeps are independent (each pose starts from the same method's last one) on
+    // a shared, order-independent store: each method's predictor pass, prebuild and poses run as
+    // one pipeline, the pipelines side by side, each with its own view of the store and its own
+    // workspace; their poses are joined in method order.
+    let sweep = MethodSweep { loaded, setup, prepared, modulus, contact_settings: &contact_settings, newton: &newton, control, unit_names: &unit_names };
+    let swept: Vec<Result<MethodResult, StudyError>> = if setup.sharing.methods.len() > 1 {
+        setup.sharing.methods.par_iter().map(|method| sweep.run(*method)).collect()
     } else {
-        setup.sharing.methods.iter().enumerate().map(run_method).collect()
+        setup.sharing.methods.iter().map(|method| sweep.run(*method)).collect()
     };
-    phases.poses_s = t_poses.elapsed().as_secs_f64();
     let mut poses = Vec::new();
-    let mut counts = SurfaceCounts { solves: compliance.solves, solve_s: compliance.solve_s };
+    let mut counts = SurfaceCounts { solves: 0, solve_s: 0.0 };
+    let mut phases = SweepPhases::default();
     for method_sweep in swept {
-        let (method_poses, method_counts) = method_sweep?;
+        let MethodResult { poses: method_poses, counts: method_counts, phases: method_phases } = method_sweep?;
         poses.extend(method_poses);
         counts.solves += method_counts.solves;
         counts.solve_s += method_counts.solve_s;
+        phases.add(&method_phases);
     }
     // The units the EMG method drives (from its first pose).
     let emg_units: Vec<String> = poses
@@ -641,23 +620,31 @@ struct SurfaceCounts {
     solve_s: f64,
 }
 
-/// What one method's sweep over the poses reads: the study, the implant, the foundation
-/// predictor's answers for this method (if any) and the solver settings.
+/// What one method's sweep reads: the study, the implant, the foundation's modulus when the
+/// foundation predictor runs first, and the solver settings.
 struct MethodSweep<'a> {
     loaded: &'a LoadedScenario,
     setup: &'a AbductionSetup,
     prepared: &'a PreparedImplant,
-    predicted: Option<&'a Vec<Option<(Vector3<f64>, Vec<usize>)>>>,
+    modulus: Option<f64>,
     contact_settings: &'a ContactSettings,
     newton: &'a NewtonSettings,
     control: SweepControl<'a>,
     unit_names: &'a [String],
 }
 
+/// One method's sweep: its poses, the compliance work of its view of the store, and its phases.
+struct MethodResult {
+    poses: Vec<PoseResult>,
+    counts: SurfaceCounts,
+    phases: SweepPhases,
+}
+
 impl MethodSweep<'_> {
-    /// Solves every pose of the sweep with `method`, each from the last converged one, on its
-    /// own view of the compliance store and its own contact workspace.
-    fn run(&self, method: SharingMethod) -> Result<(Vec<PoseResult>, SurfaceCounts), StudyError> {
+    /// The sweep with `method`: the foundation predictor's pass over its poses and the compliance
+    /// of the patches it predicts (when `modulus` is given), then every pose, each from the last
+    /// converged one, on its own view of the compliance store and its own contact workspace.
+    fn run(&self, method: SharingMethod) -> Result<MethodResult, StudyError> {
         let (loaded, setup, prepared, control) = (self.loaded, self.setup, self.prepared, self.control);
         let (contact_settings, newton, unit_names) = (self.contact_settings, self.newton, self.unit_names);
         let s = &loaded.scenario;
@@ -665,6 +652,24 @@ impl MethodSweep<'_> {
         let body_weight_n = setup.body_weight_n;
         let seated = setup.frame.seated_head_centre_mm(head_radius_mm);
         let mut compliance = prepared.compliance();
+        let mut phases = SweepPhases::default();
+        let predicted = match self.modulus {
+            Some(k) => {
+                let t_predict = Instant::now();
+                let (predicted, spent) = predict_method(loaded, setup, method, newton, k, control, unit_names, &mut compliance)?;
+                phases.predictor_s = t_predict.elapsed().as_secs_f64();
+                phases.predictor_evaluations = spent.predictor_evaluations;
+                let t_prebuild = Instant::now();
+                let (blocks0, tiles0) = (compliance.blocks_built, compliance.tiles_built);
+                compliance.ensure_groups(&pressed_with_rings(&prepared.surface, std::slice::from_ref(&predicted)));
+                phases.prebuild_s = t_prebuild.elapsed().as_secs_f64();
+                phases.prebuild_blocks = compliance.blocks_built - blocks0;
+                phases.prebuild_tiles = compliance.tiles_built - tiles0;
+                Some(predicted)
+            }
+            None => None,
+        };
+        let t_poses = Instant::now();
         // The compliance among the contact nodes, carried from pose to pose (docs: ContactWorkspace).
         let mut workspace = ContactWorkspace::new();
         let mut poses = Vec::new();
@@ -710,7 +715,7 @@ impl MethodSweep<'_> {
             // that pose's centre (the two models' offset is nearly the same at neighbouring
             // poses), or, without a converged neighbour, it is the start, with the nodes it presses.
             let mut pose_warm = warm.clone();
-            let prediction = self.predicted.and_then(|poses| poses[p].as_ref());
+            let prediction = predicted.as_ref().and_then(|poses| poses[p].as_ref());
             if let Some((c_predicted, pressed)) = prediction {
                 match predicted_at_start {
                     Some(c_before) if !warm.is_empty() => pose_start = start + (c_predicted - c_before),
@@ -846,7 +851,8 @@ impl MethodSweep<'_> {
             poses.push(result);
             control.pose_done();
         }
-        Ok((poses, SurfaceCounts { solves: compliance.solves, solve_s: compliance.solve_s }))
+        phases.poses_s = t_poses.elapsed().as_secs_f64();
+        Ok(MethodResult { poses, counts: SurfaceCounts { solves: compliance.solves, solve_s: compliance.solve_s }, phases })
     }
 }
 
@@ -895,66 +901,55 @@ fn pose_input<'a>(
     }
 }
 
-/// The foundation predictor's pass over the sweep, before any exact solve: per method and
-/// pose, the foundation's head centre (scapula frame) and the surface nodes it presses, or
-/// `None` where it did not converge or the rim check stops the pose. Each pose starts from the
-/// last predicted one, or from the rigid seat when that is farther than [`LARGE_STEP_MM`] (the
-/// `auto` rule); what it spent is added to `spent`.
-fn predict_sweep(
+/// The foundation predictor's pass over one method's poses, before any exact solve: per pose,
+/// the foundation's head centre (scapula frame) and the surface nodes it presses, or `None`
+/// where it did not converge or the rim check stops the pose. Each pose starts from the last
+/// predicted one, or from the rigid seat when that is farther than [`LARGE_STEP_MM`] (the `auto`
+/// rule). Returns what it spent too.
+#[allow(clippy::too_many_arguments)]
+fn predict_method(
     loaded: &LoadedScenario,
     setup: &AbductionSetup,
-    prepared: &PreparedImplant,
+    method: SharingMethod,
     newton: &NewtonSettings,
     modulus_n_per_mm3: f64,
     control: SweepControl,
     unit_names: &[String],
-    spent: &mut PoseProfile,
-) -> Result<Vec<Vec<Option<(Vector3<f64>, Vec<usize>)>>>, StudyError> {
+    compliance: &mut SurfaceCompliance,
+) -> Result<(Vec<Option<(Vector3<f64>, Vec<usize>)>>, PoseProfile), StudyError> {
     let seated = setup.frame.seated_head_centre_mm(setup.head_radius_mm) - setup.frame.normal() * 0.02;
-    // One method's pass (the methods' passes are independent and run side by side).
-    let predict_method = |method: &SharingMethod| -> Result<(Vec<Option<(Vector3<f64>, Vec<usize>)>>, PoseProfile), StudyError> {
-        let mut compliance = prepared.compliance();
-        let mut spent = PoseProfile::default();
-        let mut last: Option<Vector3<f64>> = None;
-        let mut per_pose = Vec::new();
-        for pose in &setup.poses {
-            if control.cancelled() {
-                return Err(StudyError::Cancelled);
-            }
-            let sharing = pose_sharing(setup, *method, &pose.pose, unit_names);
-            // The rim limit's patch margin at θ_p = 0: a start only, the exact solve finds θ_p.
-            let input = pose_input(loaded, setup, *method, pose, &sharing, setup.stability.with_patch_deg(0.0));
-            let from = last.unwrap_or(seated);
-            let Ok(seat) = rigid_seat(&input, from) else {
-                per_pose.push(None);
-                continue;
-            };
-            spent.sharing_qps += seat.sharing_qps;
-            spent.sharing_s += seat.sharing_s;
-            if input.rim_check.is_some_and(|f| rim_check(&input, &seat, &f.rim, f.margin_deg).beyond_rim()) {
-                per_pose.push(None);
-                continue;
-            }
-            let start = match last {
-                Some(c) if (seat.head_centre_mm - c).norm() <= LARGE_STEP_MM => c,
-                _ => seat.head_centre_mm,
-            };
-            let prediction = foundation_predictor(&input, &mut compliance, start, modulus_n_per_mm3, newton, control.cancel, &mut spent);
-            if let Some((c, _)) = &prediction {
-                last = Some(*c);
-            }
-            per_pose.push(prediction);
+    let mut spent = PoseProfile::default();
+    let mut last: Option<Vector3<f64>> = None;
+    let mut per_pose = Vec::new();
+    for pose in &setup.poses {
+        if control.cancelled() {
+            return Err(StudyError::Cancelled);
         }
-        Ok((per_pose, spent))
-    };
-    let passes: Vec<_> = setup.sharing.methods.par_iter().map(predict_method).collect();
-    let mut out = Vec::new();
-    for pass in passes {
-        let (per_pose, method_spent) = pass?;
-        spent.add(&method_spent);
-        out.push(per_pose);
+        let sharing = pose_sharing(setup, method, &pose.pose, unit_names);
+        // The rim limit's patch margin at θ_p = 0: a start only, the exact solve finds θ_p.
+        let input = pose_input(loaded, setup, method, pose, &sharing, setup.stability.with_patch_deg(0.0));
+        let from = last.unwrap_or(seated);
+        let Ok(seat) = rigid_seat(&input, from) else {
+            per_pose.push(None);
+            continue;
+        };
+        spent.sharing_qps += seat.sharing_qps;
+        spent.sharing_s += seat.sharing_s;
+        if input.rim_check.is_some_and(|f| rim_check(&input, &seat, &f.rim, f.margin_deg).beyond_rim()) {
+            per_pose.push(None);
+            continue;
+        }
+        let start = match last {
+            Some(c) if (seat.head_centre_mm - c).norm() <= LARGE_STEP_MM => c,
+            _ => seat.head_centre_mm,
+        };
+        let prediction = foundation_predictor(&input, compliance, start, modulus_n_per_mm3, newton, control.cancel, &mut spent);
+        if let Some((c, _)) = &prediction {
+            last = Some(*c);
+        }
+        per_pose.push(prediction);
     }
-    Ok(out)
+    Ok((per_pose, spent))
 }
 
 /// The surface nodes each prediction presses, with their 1-ring (where the exact patch, a

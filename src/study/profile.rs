@@ -2,9 +2,9 @@
 //! the implant's preparation, so that a user sees why a study is slow (README, "Reading the
 //! profile"). Every time is wall time in seconds on the thread that ran it; the phases are
 //! disjoint, and `other_s` is what the sweep spent outside them (muscle paths, assembly, the
-//! record of each pose). The methods' sweeps run side by side on the pool, so with more than one
-//! thread the per-pose times of two methods overlap: `poses_s` is the pose phase's wall time,
-//! and the pose totals add the threads' times.
+//! record of each pose). Each method's sweep (its predictor pass, prebuild and poses) is timed
+//! on its own and the profile adds them: with more than one thread the methods run side by side,
+//! so the phases add the threads' times and may sum to more than `sweep_s`.
 
 use serde::{Deserialize, Serialize};
 
@@ -42,8 +42,7 @@ pub struct SweepProfile {
     pub prebuild_blocks: usize,
     #[serde(default)]
     pub prebuild_tiles: usize,
-    /// Wall time of the pose phase (every method's sweep), s: the sum of the poses' wall times
-    /// when one thread runs them, less when the methods run side by side.
+    /// Wall time of the pose phases (each method's, summed over methods), s.
     #[serde(default)]
     pub poses_s: f64,
     /// Sum over poses of each phase (see [`PoseProfile`]).
@@ -53,8 +52,7 @@ pub struct SweepProfile {
     pub line_search_cuts: usize,
     /// Poses that converged only on the retry from the restart.
     pub restarted: usize,
-    /// What the poses spent outside the phases of `totals` (their wall times minus those phases),
-    /// plus the sweep's time outside the predictor, the prebuild and the pose phase, s.
+    /// What the poses spent outside the phases of `totals` (their wall times minus those phases), s.
     pub other_s: f64,
     /// Median and largest wall time of a converged pose, largest of any pose, s.
     pub median_converged_pose_s: f64,
@@ -94,8 +92,7 @@ impl SweepProfile {
             newton_iterations: poses.iter().map(|p| p.record.iterations).sum(),
             line_search_cuts: poses.iter().map(|p| p.record.line_search_cuts).sum(),
             restarted: poses.iter().filter(|p| p.record.restarted).count(),
-            other_s: (totals.wall_s - totals.sharing_s - totals.contact_s - totals.compliance_s)
-                + (sweep_s - phases.predictor_s - phases.prebuild_s - phases.poses_s),
+            other_s: totals.wall_s - totals.sharing_s - totals.contact_s - totals.compliance_s,
             median_converged_pose_s: median(&converged_s),
             max_converged_pose_s: converged_s.last().copied().unwrap_or(f64::NAN),
             max_pose_s: slowest.map_or(f64::NAN, |p| p.profile.wall_s),
@@ -132,17 +129,30 @@ impl SweepProfile {
     }
 }
 
-/// The wall times of a sweep's phases: before the poses, the foundation predictor's pass and the
-/// compliance built for the patches it predicts; then the pose phase.
+/// The wall times of a method's phases: before its poses, the foundation predictor's pass and the
+/// compliance built for the patches it predicts; then its poses. A sweep's are the sums over
+/// its methods ([`Self::add`]).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SweepPhases {
     pub predictor_s: f64,
-    /// Wall time of the pose phase, s.
+    /// Wall time of the method's poses, s.
     pub poses_s: f64,
     pub predictor_evaluations: usize,
     pub prebuild_s: f64,
     pub prebuild_blocks: usize,
     pub prebuild_tiles: usize,
+}
+
+impl SweepPhases {
+    /// Adds another method's phases (counts and seconds).
+    pub fn add(&mut self, other: &SweepPhases) {
+        self.predictor_s += other.predictor_s;
+        self.poses_s += other.poses_s;
+        self.predictor_evaluations += other.predictor_evaluations;
+        self.prebuild_s += other.prebuild_s;
+        self.prebuild_blocks += other.prebuild_blocks;
+        self.prebuild_tiles += other.prebuild_tiles;
+    }
 }
 
 /// The middle value of sorted `v` (mean of the two middle ones), NaN if empty.
