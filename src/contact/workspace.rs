@@ -80,7 +80,8 @@ pub struct ContactWorkspace {
     /// candidates reads them at every solve: half the bytes of doubles).
     norms: Vec<Vec<f32>>,
     /// The nodes of the last [`Self::square`] and its answer (column-major): a Newton run's
-    /// iterates mostly keep their active set.
+    /// iterates mostly keep their active set. Copies of G, so valid whatever is held since (only
+    /// another surface, [`Self::clear`], forgets them).
     square_nodes: Vec<usize>,
     square: Vec<f64>,
     /// The last solve and its answer.
@@ -198,7 +199,6 @@ impl ContactWorkspace {
                 self.col_of[j] = usize::MAX;
             }
         }
-        self.square_nodes.clear();
     }
 
     /// Keeps only the held rows of `rows`: the others become holes, and the columns are compacted
@@ -231,7 +231,6 @@ impl ContactWorkspace {
         for (r, &i) in self.rows.iter().enumerate() {
             self.row_of[i] = r;
         }
-        self.square_nodes.clear();
     }
 
     /// Slot of surface node i among the held rows (`cover` must have held it).
