@@ -9,6 +9,10 @@
 //!   (issue 12 part 3): the store read from the cache file the first run wrote
 //!   (`output::compliance_cache`), then the sweep; the file's reading is inside the sample.
 //!
+//! Both sides use the machine's threads (rayon's global pool): the factorisation's supernodal
+//! Cholesky, and in the sweep the methods' pipelines side by side and the contact solve's dense
+//! passes.
+//!
 //! Run: `cargo bench --bench abduction`.
 
 use std::path::Path;
