@@ -38,7 +38,7 @@ mod workspace;
 pub mod head_shape;
 pub use compliance::{CacheError, ComplianceStore, SurfaceCompliance, BLOCK_NODES};
 pub use workspace::ContactWorkspace;
-use workspace::SolveKey;
+use workspace::{PreviousSolve, SolveKey};
 pub use foundation::{foundation_modulus_n_per_mm3, solve_foundation_contact, solve_foundation_contact_on};
 pub use head_shape::{HeadPose, HeadShape, MeshHead, Projection};
 
@@ -186,7 +186,9 @@ pub struct ContactState {
     dforce_dcentre: Vec<Vector3<f64>>,
     /// Σ uᵢ-terms needed by the stiffness, computed once with the state.
     stiffness_n_per_mm: Matrix3<f64>,
-    /// Active-set iterations and the largest surface displacement among candidates (mm).
+    /// Active-set iterations, and the largest normal surface displacement among candidates (mm):
+    /// exact when above half the candidate margin, else an upper bound of it (the margin's check
+    /// needs no more).
     pub iterations: usize,
     pub max_displacement_mm: f64,
     /// True when a rim node carries load (edge loading: the patch is cut by the rim).
@@ -360,8 +362,10 @@ fn solve_within_margin(
     let mut margin_mm = searched.working_margin_mm();
     loop {
         let cands = searched.below(margin_mm);
-        let mut lcp = Lcp::new(&cands, workspace, settings.gap_tolerance_mm);
+        let sphere = matches!(geometry, Geometry::Sphere).then_some((head_centre_mm, head_radius_mm));
+        let mut lcp = Lcp::new(&cands, workspace, settings.gap_tolerance_mm, sphere);
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
+        lcp.record(&solution.set, &solution.lambda, &solution.gaps_mm);
         let state = assemble_state(compliance, &mut lcp, &cands, solution, head_centre_mm, head_radius_mm, geometry)?;
         if state.max_displacement_mm <= 0.5 * margin_mm {
             return Ok(state);
@@ -857,6 +861,15 @@ struct Lcp<'c> {
     /// The last bounds computed, with the set and λ they were computed for (the largest
     /// displacement's test reuses those of the last gaps).
     last_bounds: Option<(Vec<usize>, Vec<f64>, Vec<f64>)>,
+    /// The head centre and radius of a sphere (none for other heads): what the test against the
+    /// previous solve needs.
+    sphere: Option<(Vector3<f64>, f64)>,
+    /// Half the candidate margin (the largest displacement's check).
+    half_margin_mm: f64,
+    /// Candidate position of each surface node.
+    position_of: &'c [usize],
+    /// The previous solve's terms, made at the first test (after the workspace is covered).
+    previous: Option<Option<PreviousTerms>>,
     /// Candidates whose gaps are computed exactly, flagged and in the order they became so.
     near: Vec<bool>,
     near_list: Vec<usize>,
@@ -865,6 +878,16 @@ struct Lcp<'c> {
     row_slots: Vec<usize>,
     /// G₍candidates, set₎ as workspace by this and earlier solves.
     workspace: &'c mut ContactWorkspace,
+}
+
+/// The previous solve seen from this one: how far the head moved, and per candidate the
+/// previous gap's lower bound (NaN if it was not a candidate) and |nₘ − n'ₘ|; the previous
+/// active nodes as (candidate position, |λ'|, |nₖ − n'ₖ|).
+struct PreviousTerms {
+    moved_mm: f64,
+    gap_lower_mm: Vec<f64>,
+    normal_change: Vec<f64>,
+    forces: Vec<(usize, f64, f64)>,
 }
 
 /// Dₘₖ = nₘᵀ Gₘⱼ nₖ from the 3 × 3 block Gₘⱼ stored column by column ((G)ₖd at 3d + k).
@@ -887,7 +910,7 @@ const BOUND_ROWS_PER_TASK: usize = 512;
 const GAP_ROWS_PER_TASK: usize = 128;
 
 impl<'c> Lcp<'c> {
-    fn new(cands: &'c Candidates, workspace: &'c mut ContactWorkspace, gap_tolerance_mm: f64) -> Self {
+    fn new(cands: &'c Candidates, workspace: &'c mut ContactWorkspace, gap_tolerance_mm: f64, sphere: Option<(Vector3<f64>, f64)>) -> Self {
         let n = cands.nodes.len();
         Lcp {
             candidates: &cands.nodes,
@@ -897,6 +920,10 @@ impl<'c> Lcp<'c> {
             columns: vec![None; n],
             filled: vec![0; n],
             last_bounds: None,
+            sphere,
+            half_margin_mm: 0.5 * cands.margin_mm,
+            position_of: &cands.position_of,
+            previous: None,
             near: vec![false; n],
             near_list: Vec::new(),
             slots: Vec::new(),
@@ -1018,11 +1045,18 @@ impl<'c> Lcp<'c> {
     /// near every candidate the bound does not clear; elsewhere the lower bound g⁰ₘ − bₘ, which
     /// is at least −tolerance (those candidates cannot penetrate).
     fn gaps(&mut self, set: &[usize], lambda: &[f64]) -> Vec<f64> {
-        let bound = self.displacement_bounds(set, lambda);
-        let uncleared: Vec<usize> =
-            (0..self.candidates.len()).filter(|&m| !self.near[m] && self.gap0[m] - bound[m] < -self.gap_tolerance_mm).collect();
-        self.make_near(&uncleared, set);
+        let (bound, since_previous) = match self.lower_bounds_from_previous(set, lambda) {
+            Some((bound, lower)) => (bound, Some(lower)),
+            None => (self.displacement_bounds(set, lambda), None),
+        };
         let mut g: Vec<f64> = self.gap0.iter().zip(&bound).map(|(g0, b)| g0 - b).collect();
+        if let Some(lower) = &since_previous {
+            for (gm, &l) in g.iter_mut().zip(lower) {
+                *gm = gm.max(l);
+            }
+        }
+        let uncleared: Vec<usize> = (0..self.candidates.len()).filter(|&m| !self.near[m] && g[m] < -self.gap_tolerance_mm).collect();
+        self.make_near(&uncleared, set);
         let columns: Vec<(&[f64], f64)> = set.iter().zip(lambda).map(|(&k, &l)| (&self.columns[k].as_ref().expect("prepared")[..], l)).collect();
         // Each near row summed in the set's order (chunks of rows in parallel).
         let near_gaps: Vec<f64> = self
@@ -1044,28 +1078,153 @@ impl<'c> Lcp<'c> {
         g
     }
 
-    /// The largest normal surface displacement among the candidates, maxₘ |gₘ − g⁰ₘ| = |nₘ·uₘ|,
-    /// exactly: the candidates whose bound exceeds the largest exact one are made near first.
-    fn max_displacement_mm(&mut self, set: &[usize], lambda: &[f64], gaps: &mut [f64]) -> f64 {
-        let exact_max = |lcp: &Self, gaps: &[f64]| lcp.near_list.iter().map(|&m| (gaps[m] - lcp.gap0[m]).abs()).fold(0.0, f64::max);
-        let largest = exact_max(self, gaps);
-        let bound = self.displacement_bounds(set, lambda);
-        let rows: Vec<usize> = (0..self.candidates.len()).filter(|&m| !self.near[m] && bound[m] > largest).collect();
-        if rows.is_empty() {
-            return largest;
+    /// The previous solve's terms for this one, if the workspace holds a previous solve on a
+    /// sphere of the same radius whose active nodes are all candidates here.
+    fn previous_terms(&self) -> Option<PreviousTerms> {
+        let (centre, radius) = self.sphere?;
+        let previous = self.workspace.previous.as_ref().filter(|p| p.radius_mm == radius)?;
+        let n_surface = previous.gap_lower_mm.len();
+        if self.position_of.len() != n_surface || self.candidates.iter().any(|&i| i >= n_surface) {
+            return None;
         }
-        let first_new = self.near_list.len();
-        self.make_near(&rows, set);
-        for &m in &self.near_list[first_new..] {
-            gaps[m] = self.gap0[m];
+        let normal_change: Vec<f64> = self
+            .candidates
+            .iter()
+            .zip(self.normals)
+            .map(|(&i, n)| if previous.gap_lower_mm[i].is_nan() { 0.0 } else { (n - previous.normal[i]).norm() })
+            .collect();
+        let mut forces = Vec::with_capacity(previous.forces.len());
+        for &(node, force) in &previous.forces {
+            let k = self.position_of[node];
+            if k == usize::MAX {
+                return None;
+            }
+            forces.push((k, force.abs(), normal_change[k]));
         }
+        Some(PreviousTerms {
+            moved_mm: (centre - previous.centre_mm).norm(),
+            gap_lower_mm: self.candidates.iter().map(|&i| previous.gap_lower_mm[i]).collect(),
+            normal_change,
+            forces,
+        })
+    }
+
+    /// Lower bounds of the gaps from the previous solve (none without one). With c, λ, n and g
+    /// here and c', λ', n' and a lower bound L' ≤ g' there (λ zero off each set):
+    ///   gₘ − g'ₘ = (g⁰ₘ − g⁰'ₘ) + Σₖ Dₘₖ(λₖ − λ'ₖ) + Σₖ (Dₘₖ − D'ₘₖ) λ'ₖ,
+    /// |g⁰ₘ − g⁰'ₘ| ≤ |c − c'| (a distance moves by at most the move), |Dₘₖ| ≤ ‖Gₘⱼ‖_F and
+    /// |Dₘₖ − D'ₘₖ| ≤ ‖Gₘⱼ‖_F (|nₘ − n'ₘ| + |nₖ − n'ₖ|), so
+    ///   gₘ ≥ L'ₘ − |c − c'| − Σₖ ‖Gₘⱼ‖_F (|λₖ − λ'ₖ| + λ'ₖ|nₖ − n'ₖ|) − |nₘ − n'ₘ| Σₖ ‖Gₘⱼ‖_F λ'ₖ.
+    /// Between the Newton iterates of one pose the head moves by micrometres and the forces
+    /// barely change, so this clears the open candidates inside the rigid overlap, where
+    /// g⁰ₘ − bₘ cannot. Needs every previous active node's column held (else none). Returns
+    /// the bounds bₘ too ([`Self::displacement_bounds`], the same numbers), from the same pass.
+    fn lower_bounds_from_previous(&mut self, set: &[usize], lambda: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
+        if self.previous.is_none() {
+            self.previous = Some(self.previous_terms());
+        }
+        let terms = self.previous.as_ref()?.as_ref()?;
+        if terms.forces.iter().any(|&(k, _, _)| !self.workspace.holds_column(self.candidates[k])) {
+            return None;
+        }
+        // Weights per column of the union of both sets: w₁ = |λ − λ'| + λ'|Δn|, w₂ = λ'.
+        let mut weights: Vec<(usize, f64, f64)> = Vec::with_capacity(set.len() + terms.forces.len());
+        let mut slot_of = std::collections::HashMap::with_capacity(set.len() + terms.forces.len());
         for (&k, &l) in set.iter().zip(lambda) {
-            let col = self.columns[k].as_ref().expect("prepared");
-            for &m in &self.near_list[first_new..] {
-                gaps[m] += col[m] * l;
+            slot_of.insert(k, weights.len());
+            weights.push((k, l, 0.0));
+        }
+        let mut previous_of = vec![(0.0, 0.0); weights.len()];
+        for &(k, force, change) in &terms.forces {
+            match slot_of.get(&k) {
+                Some(&w) => previous_of[w] = (force, change),
+                None => {
+                    weights.push((k, 0.0, 0.0));
+                    previous_of.push((force, change));
+                }
             }
         }
-        exact_max(self, gaps)
+        // Per column: its norms, |λ| (the bounds bₘ), w₁ and w₂; the set's columns first, in the
+        // set's order, so that bₘ is summed as in `displacement_bounds`.
+        let columns: Vec<(&[f32], f64, f64, f64)> = weights
+            .iter()
+            .zip(&previous_of)
+            .map(|(&(k, now, _), &(before, change))| {
+                (self.workspace.norms_of(self.candidates[k]), now.abs(), (now - before).abs() + before * change, before)
+            })
+            .collect();
+        let row_slots = &self.row_slots;
+        let sums: Vec<[f64; 3]> = row_slots
+            .par_chunks(BOUND_ROWS_PER_TASK)
+            .flat_map_iter(|rows| {
+                let mut sums = vec![[0.0; 3]; rows.len()];
+                for (norms, now, w1, w2) in &columns {
+                    for (sum, &r) in sums.iter_mut().zip(rows) {
+                        let nm = f64::from(norms[r]);
+                        sum[0] += nm * now;
+                        sum[1] += nm * w1;
+                        sum[2] += nm * w2;
+                    }
+                }
+                sums
+            })
+            .collect();
+        let bound: Vec<f64> = sums.iter().map(|sum| sum[0] * (1.0 + BOUND_SLACK) + BOUND_SLACK_MM).collect();
+        self.last_bounds = Some((set.to_vec(), lambda.to_vec(), bound.clone()));
+        let lower = (0..self.candidates.len())
+                .map(|m| {
+                    let before = terms.gap_lower_mm[m];
+                    if before.is_nan() {
+                        return f64::NEG_INFINITY;
+                    }
+                let change = terms.moved_mm + (sums[m][1] + terms.normal_change[m] * sums[m][2]);
+                before - change * (1.0 + BOUND_SLACK) - BOUND_SLACK * before.abs() - BOUND_SLACK_MM
+            })
+            .collect();
+        Some((bound, lower))
+    }
+
+    /// Leaves this solve in the workspace for the next one's test of far candidates (spheres).
+    fn record(&mut self, set: &[usize], lambda: &[f64], gaps: &[f64]) {
+        let Some((centre, radius)) = self.sphere else {
+            self.workspace.previous = None;
+            return;
+        };
+        let n_surface = self.position_of.len();
+        let mut gap_lower_mm = vec![f64::NAN; n_surface];
+        let mut normal = vec![Vector3::zeros(); n_surface];
+        for (m, &i) in self.candidates.iter().enumerate() {
+            gap_lower_mm[i] = gaps[m];
+            normal[i] = self.normals[m];
+        }
+        let forces = set.iter().zip(lambda).map(|(&k, &l)| (self.candidates[k], l)).collect();
+        self.workspace.previous = Some(PreviousSolve { centre_mm: centre, radius_mm: radius, gap_lower_mm, normal, forces });
+    }
+
+    /// The largest normal surface displacement among the candidates, maxₘ |gₘ − g⁰ₘ| = |nₘ·uₘ|,
+    /// for the half-margin check: exact over the near candidates, and a far candidate counts with
+    /// its bound bₘ unless that exceeds half the margin, when its exact value is computed. So the
+    /// answer is an upper bound, exact whenever it exceeds half the margin, and the check decides
+    /// as the exact maximum would.
+    fn max_displacement_mm(&mut self, set: &[usize], lambda: &[f64], gaps: &mut [f64]) -> f64 {
+        let exact_max = |lcp: &Self, gaps: &[f64]| lcp.near_list.iter().map(|&m| (gaps[m] - lcp.gap0[m]).abs()).fold(0.0, f64::max);
+        let bound = self.displacement_bounds(set, lambda);
+        let rows: Vec<usize> = (0..self.candidates.len()).filter(|&m| !self.near[m] && bound[m] > self.half_margin_mm).collect();
+        if !rows.is_empty() {
+            let first_new = self.near_list.len();
+            self.make_near(&rows, set);
+            for &m in &self.near_list[first_new..] {
+                gaps[m] = self.gap0[m];
+            }
+            for (&k, &l) in set.iter().zip(lambda) {
+                let col = self.columns[k].as_ref().expect("prepared");
+                for &m in &self.near_list[first_new..] {
+                    gaps[m] += col[m] * l;
+                }
+            }
+        }
+        let far_max = (0..self.candidates.len()).filter(|&m| !self.near[m]).map(|m| bound[m]).fold(0.0, f64::max);
+        exact_max(self, gaps).max(far_max)
     }
 }
 
@@ -1279,7 +1438,7 @@ mod tests {
     fn state_on_all_candidates(compliance: &mut SurfaceCompliance, centre: Vector3<f64>, margin_mm: f64) -> ContactState {
         let cands = Candidates::find(compliance.surface, centre, 40.0, margin_mm);
         let mut workspace = ContactWorkspace::new();
-        let mut lcp = Lcp::new(&cands, &mut workspace, 1e-10);
+        let mut lcp = Lcp::new(&cands, &mut workspace, 1e-10, Some((centre, 40.0)));
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, &[], 1e-10).unwrap();
         assemble_state(compliance, &mut lcp, &cands, solution, centre, 40.0, Geometry::Sphere).unwrap()
     }
@@ -1331,10 +1490,21 @@ mod tests {
         assert_eq!(workspace.repeated_solves, 1, "the third centre repeats the second");
     }
 
-    /// The far candidates the norm bound clears (no Delassus entries computed) are open by the
-    /// exact gap, which lies above the reported bound; the near ones carry the exact gap; and the
-    /// largest displacement is the exact maximum over every candidate. Exact gaps from the
-    /// store's blocks: gₘ = g⁰ₘ + nₘ·Σₖ Gₘⱼ nₖ λₖ (round-off: 1e-12 of the largest displacement).
+    /// Exact gaps of every candidate from the store's blocks: gₘ = g⁰ₘ + nₘ·Σₖ Gₘⱼ nₖ λₖ.
+    fn exact_gaps(compliance: &SurfaceCompliance, cands: &Candidates, set: &[usize], lambda: &[f64]) -> Vec<f64> {
+        (0..cands.nodes.len())
+            .map(|m| {
+                let u: Vector3<f64> =
+                    set.iter().zip(lambda).map(|(&k, &l)| compliance.block(cands.nodes[m], cands.nodes[k]) * cands.normals[k] * l).sum();
+                cands.gap0_mm[m] + cands.normals[m].dot(&u)
+            })
+            .collect()
+    }
+
+    /// The far candidates the bounds clear (no Delassus entries computed) are open by the exact
+    /// gap, which lies above the reported lower bound; the near ones carry the exact gap; and the
+    /// largest displacement is an upper bound of the exact one that decides the half-margin check
+    /// as the exact one does (round-off: 1e-12 of the largest displacement).
     #[test]
     fn the_far_candidate_bound_clears_only_open_nodes() {
         let block = Block::new();
@@ -1343,19 +1513,9 @@ mod tests {
             let centre = Vector3::new(4.1, 3.9, 3.0 + 40.0 - depth);
             let cands = Candidates::find(compliance.surface, centre, 40.0, 0.5);
             let mut workspace = ContactWorkspace::new();
-            let mut lcp = Lcp::new(&cands, &mut workspace, 1e-10);
+            let mut lcp = Lcp::new(&cands, &mut workspace, 1e-10, Some((centre, 40.0)));
             let solution = solve_lcp(&mut compliance, &mut lcp, &cands.position_of, &[], 1e-10).unwrap();
-            let exact: Vec<f64> = (0..cands.nodes.len())
-                .map(|m| {
-                    let u: Vector3<f64> = solution
-                        .set
-                        .iter()
-                        .zip(&solution.lambda)
-                        .map(|(&k, &l)| compliance.block(cands.nodes[m], cands.nodes[k]) * cands.normals[k] * l)
-                        .sum();
-                    cands.gap0_mm[m] + cands.normals[m].dot(&u)
-                })
-                .collect();
+            let exact = exact_gaps(&compliance, &cands, &solution.set, &solution.lambda);
             let largest = (0..exact.len()).map(|m| (exact[m] - cands.gap0_mm[m]).abs()).fold(0.0, f64::max);
             let tolerance = 1e-12 * largest;
             let cleared = (0..exact.len()).filter(|&m| !lcp.near[m]).count();
@@ -1369,7 +1529,51 @@ mod tests {
             }
             let mut gaps = solution.gaps_mm.clone();
             let reported = lcp.max_displacement_mm(&solution.set, &solution.lambda, &mut gaps);
-            assert!((reported - largest).abs() <= tolerance, "depth {depth}: {reported} vs {largest}");
+            assert!(reported >= largest - tolerance, "depth {depth}: {reported} below {largest}");
+            assert_eq!(reported <= 0.25, largest <= 0.25, "depth {depth}: the half-margin check decides otherwise");
+            if reported > 0.25 {
+                assert!((reported - largest).abs() <= tolerance, "depth {depth}: above half the margin it is exact");
+            }
+        }
+    }
+
+    /// The bound from the previous solve (a neighbouring Newton iterate through the same
+    /// workspace) clears candidates the norm bound alone leaves near, and every candidate it
+    /// clears is open by the exact gap; the forces are those of a fresh solve bit for bit.
+    #[test]
+    fn the_previous_solve_clears_more_far_candidates_and_only_open_ones() {
+        let block = Block::new();
+        let mut compliance = block.compliance();
+        let first = Vector3::new(4.1, 3.9, 3.0 + 40.0 - 0.06);
+        let mut workspace = ContactWorkspace::new();
+        let settings = ContactSettings::default();
+        let head = HeadShape::Sphere { radius_mm: 40.0 };
+        let pose = HeadPose { shape: &head, head_to_glenoid: Rotation3::identity() };
+        let before = solve_contact_on_with(&mut compliance, &mut workspace, first, &pose, &[], &settings).unwrap();
+        assert!(workspace.previous.is_some(), "a sphere's solve is kept for the next");
+        for step in [1e-4, 1e-3] {
+            let centre = first + Vector3::new(step, -0.5 * step, step);
+            let cands = Candidates::find(compliance.surface, centre, 40.0, 0.5).below(0.15);
+            let near_rows = |workspace: &mut ContactWorkspace, compliance: &mut SurfaceCompliance| {
+                let mut lcp = Lcp::new(&cands, workspace, 1e-10, Some((centre, 40.0)));
+                let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, &before.active, 1e-10).unwrap();
+                let near: Vec<bool> = lcp.near.clone();
+                (solution, near)
+            };
+            let (alone, near_alone) = near_rows(&mut ContactWorkspace::new(), &mut compliance);
+            let mut held = ContactWorkspace::new();
+            solve_contact_on_with(&mut compliance, &mut held, first, &pose, &[], &settings).unwrap();
+            let (with_previous, near_with) = near_rows(&mut held, &mut compliance);
+            assert_eq!(alone.set, with_previous.set, "step {step}");
+            assert_eq!(alone.lambda, with_previous.lambda, "step {step}");
+            let count = |near: &[bool]| near.iter().filter(|&&n| n).count();
+            assert!(count(&near_with) < count(&near_alone), "step {step}: {} near rows, {} without the previous solve", count(&near_with), count(&near_alone));
+            let exact = exact_gaps(&compliance, &cands, &with_previous.set, &with_previous.lambda);
+            for m in 0..exact.len() {
+                if !near_with[m] {
+                    assert!(exact[m] >= -1e-10 && with_previous.gaps_mm[m] <= exact[m] + 1e-12, "step {step}: cleared gap");
+                }
+            }
         }
     }
 

@@ -57,6 +57,20 @@ impl SolveKey {
     }
 }
 
+/// What the last contact LCP on a sphere leaves for the next solve's test of far candidates
+/// (`Lcp::gaps`): its head centre and radius, a lower bound of each candidate's gap there (exact
+/// where it was computed), each candidate's normal, and the active nodes' forces.
+pub(super) struct PreviousSolve {
+    pub centre_mm: Vector3<f64>,
+    pub radius_mm: f64,
+    /// By surface node: the gap's lower bound, mm (NaN where the node was not a candidate).
+    pub gap_lower_mm: Vec<f64>,
+    /// By surface node: its normal nᵢ (where it was a candidate).
+    pub normal: Vec<Vector3<f64>>,
+    /// (surface node, λ) of the active set.
+    pub forces: Vec<(usize, f64)>,
+}
+
 /// Compliance blocks G₍rows, columns₎ among surface nodes held as dense columns, and the last solve.
 /// Meant for the solves on one glenoid; handed another surface, it starts afresh.
 #[derive(Default)]
@@ -86,6 +100,8 @@ pub struct ContactWorkspace {
     square: Vec<f64>,
     /// The last solve and its answer.
     last_solve: Option<(SolveKey, ContactState)>,
+    /// What the last LCP on a sphere leaves for the next one's test of far candidates.
+    pub(super) previous: Option<PreviousSolve>,
     /// Solves answered by the last state (no LCP solved).
     pub repeated_solves: usize,
 }
@@ -97,6 +113,7 @@ impl ContactWorkspace {
 
     fn clear(&mut self, n_surface: usize) {
         self.last_solve = None;
+        self.previous = None;
         self.rows.clear();
         self.live_rows = 0;
         self.cols.clear();
@@ -231,6 +248,11 @@ impl ContactWorkspace {
         for (r, &i) in self.rows.iter().enumerate() {
             self.row_of[i] = r;
         }
+    }
+
+    /// Whether the column of surface node j is held.
+    pub(super) fn holds_column(&self, j: usize) -> bool {
+        self.col_of.get(j).is_some_and(|&c| c != usize::MAX)
     }
 
     /// Slot of surface node i among the held rows (`cover` must have held it).
