@@ -1127,31 +1127,21 @@ impl<'c> Lcp<'c> {
         if terms.forces.iter().any(|&(k, _, _)| !self.workspace.holds_column(self.candidates[k])) {
             return None;
         }
-        // Weights per column of the union of both sets: w₁ = |λ − λ'| + λ'|Δn|, w₂ = λ'.
-        let mut weights: Vec<(usize, f64, f64)> = Vec::with_capacity(set.len() + terms.forces.len());
-        let mut slot_of = std::collections::HashMap::with_capacity(set.len() + terms.forces.len());
-        for (&k, &l) in set.iter().zip(lambda) {
-            slot_of.insert(k, weights.len());
-            weights.push((k, l, 0.0));
-        }
-        let mut previous_of = vec![(0.0, 0.0); weights.len()];
+        // Weights per column of the union of both sets: w₁ = |λ − λ′| + λ′|Δn|, w₂ = λ′.
+        // The union of both sets: (candidate, λ here, λ′, |nₖ − n′ₖ|), this set's nodes first.
+        let mut union: Vec<(usize, f64, f64, f64)> = set.iter().zip(lambda).map(|(&k, &l)| (k, l, 0.0, 0.0)).collect();
+        let slot_of: std::collections::HashMap<usize, usize> = set.iter().enumerate().map(|(w, &k)| (k, w)).collect();
         for &(k, force, change) in &terms.forces {
             match slot_of.get(&k) {
-                Some(&w) => previous_of[w] = (force, change),
-                None => {
-                    weights.push((k, 0.0, 0.0));
-                    previous_of.push((force, change));
-                }
+                Some(&w) => (union[w].2, union[w].3) = (force, change),
+                None => union.push((k, 0.0, force, change)),
             }
         }
         // Per column: its norms, |λ| (the bounds bₘ), w₁ and w₂; the set's columns first, in the
         // set's order, so that bₘ is summed as in `displacement_bounds`.
-        let columns: Vec<(&[f32], f64, f64, f64)> = weights
+        let columns: Vec<(&[f32], f64, f64, f64)> = union
             .iter()
-            .zip(&previous_of)
-            .map(|(&(k, now, _), &(before, change))| {
-                (self.workspace.norms_of(self.candidates[k]), now.abs(), (now - before).abs() + before * change, before)
-            })
+            .map(|&(k, now, before, change)| (self.workspace.norms_of(self.candidates[k]), now.abs(), (now - before).abs() + before * change, before))
             .collect();
         let row_slots = &self.row_slots;
         let sums: Vec<[f64; 3]> = row_slots
