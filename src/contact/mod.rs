@@ -362,8 +362,8 @@ fn solve_within_margin(
     let mut margin_mm = searched.working_margin_mm();
     loop {
         let cands = searched.below(margin_mm);
-        let sphere = matches!(geometry, Geometry::Sphere).then_some((head_centre_mm, head_radius_mm));
-        let mut lcp = Lcp::new(&cands, workspace, settings.gap_tolerance_mm, sphere);
+        let sphere_radius_mm = matches!(geometry, Geometry::Sphere).then_some(head_radius_mm);
+        let mut lcp = Lcp::new(&cands, workspace, settings.gap_tolerance_mm, sphere_radius_mm);
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, warm_active, settings.gap_tolerance_mm)?;
         lcp.record(&solution.set, &solution.lambda, &solution.gaps_mm);
         let state = assemble_state(compliance, &mut lcp, &cands, solution, head_centre_mm, head_radius_mm, geometry)?;
@@ -861,9 +861,9 @@ struct Lcp<'c> {
     /// The last bounds computed, with the set and λ they were computed for (the largest
     /// displacement's test reuses those of the last gaps).
     last_bounds: Option<(Vec<usize>, Vec<f64>, Vec<f64>)>,
-    /// The head centre and radius of a sphere (none for other heads): what the test against the
-    /// previous solve needs.
-    sphere: Option<(Vector3<f64>, f64)>,
+    /// The radius of a sphere (none for other heads): the test against the previous solve is
+    /// made on spheres of the same radius.
+    sphere_radius_mm: Option<f64>,
     /// Half the candidate margin (the largest displacement's check).
     half_margin_mm: f64,
     /// Candidate position of each surface node.
@@ -880,12 +880,12 @@ struct Lcp<'c> {
     workspace: &'c mut ContactWorkspace,
 }
 
-/// The previous solve seen from this one: how far the head moved, and per candidate the
-/// previous gap's lower bound (NaN if it was not a candidate) and |nₘ − n'ₘ|; the previous
-/// active nodes as (candidate position, |λ'|, |nₖ − n'ₖ|).
+/// The previous solve seen from this one: per candidate the previous gap's lower bound (NaN if
+/// it was not a candidate), the change of its rigid gap g⁰ₘ − g⁰′ₘ and |nₘ − n′ₘ|; the previous
+/// active nodes as (candidate position, |λ′|, |nₖ − n′ₖ|).
 struct PreviousTerms {
-    moved_mm: f64,
     gap_lower_mm: Vec<f64>,
+    rigid_change_mm: Vec<f64>,
     normal_change: Vec<f64>,
     forces: Vec<(usize, f64, f64)>,
 }
@@ -902,6 +902,9 @@ fn delassus_entry(block: &[f64], nm: &Vector3<f64>, nk: &Vector3<f64>) -> f64 {
 /// never cleared by the bound.
 const BOUND_SLACK: f64 = 1e-9;
 const BOUND_SLACK_MM: f64 = 1e-15;
+/// Absolute slack of the previous-solve bound: above the round-off of the rigid gaps it takes
+/// the difference of (ρ − R at ρ ≈ 30 mm: about 1e-14 mm).
+const PREVIOUS_SLACK_MM: f64 = 1e-12;
 
 /// Work per parallel task in the contact solve's dense passes (enough that a task outweighs its
 /// scheduling: a few tens of microseconds).
@@ -910,7 +913,7 @@ const BOUND_ROWS_PER_TASK: usize = 512;
 const GAP_ROWS_PER_TASK: usize = 128;
 
 impl<'c> Lcp<'c> {
-    fn new(cands: &'c Candidates, workspace: &'c mut ContactWorkspace, gap_tolerance_mm: f64, sphere: Option<(Vector3<f64>, f64)>) -> Self {
+    fn new(cands: &'c Candidates, workspace: &'c mut ContactWorkspace, gap_tolerance_mm: f64, sphere_radius_mm: Option<f64>) -> Self {
         let n = cands.nodes.len();
         Lcp {
             candidates: &cands.nodes,
@@ -920,7 +923,7 @@ impl<'c> Lcp<'c> {
             columns: vec![None; n],
             filled: vec![0; n],
             last_bounds: None,
-            sphere,
+            sphere_radius_mm,
             half_margin_mm: 0.5 * cands.margin_mm,
             position_of: &cands.position_of,
             previous: None,
@@ -1081,7 +1084,7 @@ impl<'c> Lcp<'c> {
     /// The previous solve's terms for this one, if the workspace holds a previous solve on a
     /// sphere of the same radius whose active nodes are all candidates here.
     fn previous_terms(&self) -> Option<PreviousTerms> {
-        let (centre, radius) = self.sphere?;
+        let radius = self.sphere_radius_mm?;
         let previous = self.workspace.previous.as_ref().filter(|p| p.radius_mm == radius)?;
         let n_surface = previous.gap_lower_mm.len();
         if self.position_of.len() != n_surface || self.candidates.iter().any(|&i| i >= n_surface) {
@@ -1102,19 +1105,19 @@ impl<'c> Lcp<'c> {
             forces.push((k, force.abs(), normal_change[k]));
         }
         Some(PreviousTerms {
-            moved_mm: (centre - previous.centre_mm).norm(),
             gap_lower_mm: self.candidates.iter().map(|&i| previous.gap_lower_mm[i]).collect(),
+            rigid_change_mm: self.candidates.iter().zip(self.gap0).map(|(&i, g0)| g0 - previous.gap0_mm[i]).collect(),
             normal_change,
             forces,
         })
     }
 
-    /// Lower bounds of the gaps from the previous solve (none without one). With c, λ, n and g
-    /// here and c', λ', n' and a lower bound L' ≤ g' there (λ zero off each set):
-    ///   gₘ − g'ₘ = (g⁰ₘ − g⁰'ₘ) + Σₖ Dₘₖ(λₖ − λ'ₖ) + Σₖ (Dₘₖ − D'ₘₖ) λ'ₖ,
-    /// |g⁰ₘ − g⁰'ₘ| ≤ |c − c'| (a distance moves by at most the move), |Dₘₖ| ≤ ‖Gₘⱼ‖_F and
-    /// |Dₘₖ − D'ₘₖ| ≤ ‖Gₘⱼ‖_F (|nₘ − n'ₘ| + |nₖ − n'ₖ|), so
-    ///   gₘ ≥ L'ₘ − |c − c'| − Σₖ ‖Gₘⱼ‖_F (|λₖ − λ'ₖ| + λ'ₖ|nₖ − n'ₖ|) − |nₘ − n'ₘ| Σₖ ‖Gₘⱼ‖_F λ'ₖ.
+    /// Lower bounds of the gaps from the previous solve (none without one). With λ, n and g here
+    /// and λ′, n′ and a lower bound L′ ≤ g′ there (λ zero off each set):
+    ///   gₘ − g′ₘ = (g⁰ₘ − g⁰′ₘ) + Σₖ Dₘₖ(λₖ − λ′ₖ) + Σₖ (Dₘₖ − D′ₘₖ) λ′ₖ,
+    /// with the rigid gaps' change known exactly, |Dₘₖ| ≤ ‖Gₘⱼ‖_F and
+    /// |Dₘₖ − D′ₘₖ| ≤ ‖Gₘⱼ‖_F (|nₘ − n′ₘ| + |nₖ − n′ₖ|), so
+    ///   gₘ ≥ L′ₘ + (g⁰ₘ − g⁰′ₘ) − Σₖ ‖Gₘⱼ‖_F (|λₖ − λ′ₖ| + λ′ₖ|nₖ − n′ₖ|) − |nₘ − n′ₘ| Σₖ ‖Gₘⱼ‖_F λ′ₖ.
     /// Between the Newton iterates of one pose the head moves by micrometres and the forces
     /// barely change, so this clears the open candidates inside the rigid overlap, where
     /// g⁰ₘ − bₘ cannot. Needs every previous active node's column held (else none). Returns
@@ -1167,8 +1170,9 @@ impl<'c> Lcp<'c> {
                     if before.is_nan() {
                         return f64::NEG_INFINITY;
                     }
-                let change = terms.moved_mm + (sums[m][1] + terms.normal_change[m] * sums[m][2]);
-                before - change * (1.0 + BOUND_SLACK) - BOUND_SLACK * before.abs() - BOUND_SLACK_MM
+                let rigid = terms.rigid_change_mm[m];
+                let change = sums[m][1] + terms.normal_change[m] * sums[m][2];
+                before + rigid - change * (1.0 + BOUND_SLACK) - BOUND_SLACK * (before.abs() + rigid.abs()) - PREVIOUS_SLACK_MM
             })
             .collect();
         Some((bound, lower))
@@ -1176,19 +1180,21 @@ impl<'c> Lcp<'c> {
 
     /// Leaves this solve in the workspace for the next one's test of far candidates (spheres).
     fn record(&mut self, set: &[usize], lambda: &[f64], gaps: &[f64]) {
-        let Some((centre, radius)) = self.sphere else {
+        let Some(radius) = self.sphere_radius_mm else {
             self.workspace.previous = None;
             return;
         };
         let n_surface = self.position_of.len();
         let mut gap_lower_mm = vec![f64::NAN; n_surface];
+        let mut gap0_mm = vec![f64::NAN; n_surface];
         let mut normal = vec![Vector3::zeros(); n_surface];
         for (m, &i) in self.candidates.iter().enumerate() {
             gap_lower_mm[i] = gaps[m];
+            gap0_mm[i] = self.gap0[m];
             normal[i] = self.normals[m];
         }
         let forces = set.iter().zip(lambda).map(|(&k, &l)| (self.candidates[k], l)).collect();
-        self.workspace.previous = Some(PreviousSolve { centre_mm: centre, radius_mm: radius, gap_lower_mm, normal, forces });
+        self.workspace.previous = Some(PreviousSolve { radius_mm: radius, gap_lower_mm, gap0_mm, normal, forces });
     }
 
     /// The largest normal surface displacement among the candidates, maxₘ |gₘ − g⁰ₘ| = |nₘ·uₘ|,
@@ -1428,7 +1434,7 @@ mod tests {
     fn state_on_all_candidates(compliance: &mut SurfaceCompliance, centre: Vector3<f64>, margin_mm: f64) -> ContactState {
         let cands = Candidates::find(compliance.surface, centre, 40.0, margin_mm);
         let mut workspace = ContactWorkspace::new();
-        let mut lcp = Lcp::new(&cands, &mut workspace, 1e-10, Some((centre, 40.0)));
+        let mut lcp = Lcp::new(&cands, &mut workspace, 1e-10, Some(40.0));
         let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, &[], 1e-10).unwrap();
         assemble_state(compliance, &mut lcp, &cands, solution, centre, 40.0, Geometry::Sphere).unwrap()
     }
@@ -1503,7 +1509,7 @@ mod tests {
             let centre = Vector3::new(4.1, 3.9, 3.0 + 40.0 - depth);
             let cands = Candidates::find(compliance.surface, centre, 40.0, 0.5);
             let mut workspace = ContactWorkspace::new();
-            let mut lcp = Lcp::new(&cands, &mut workspace, 1e-10, Some((centre, 40.0)));
+            let mut lcp = Lcp::new(&cands, &mut workspace, 1e-10, Some(40.0));
             let solution = solve_lcp(&mut compliance, &mut lcp, &cands.position_of, &[], 1e-10).unwrap();
             let exact = exact_gaps(&compliance, &cands, &solution.set, &solution.lambda);
             let largest = (0..exact.len()).map(|m| (exact[m] - cands.gap0_mm[m]).abs()).fold(0.0, f64::max);
@@ -1545,7 +1551,7 @@ mod tests {
             let centre = first + Vector3::new(step, -0.5 * step, step);
             let cands = Candidates::find(compliance.surface, centre, 40.0, 0.5).below(0.15);
             let near_rows = |workspace: &mut ContactWorkspace, compliance: &mut SurfaceCompliance| {
-                let mut lcp = Lcp::new(&cands, workspace, 1e-10, Some((centre, 40.0)));
+                let mut lcp = Lcp::new(&cands, workspace, 1e-10, Some(40.0));
                 let solution = solve_lcp(compliance, &mut lcp, &cands.position_of, &before.active, 1e-10).unwrap();
                 let near: Vec<bool> = lcp.near.clone();
                 (solution, near)

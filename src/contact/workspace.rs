@@ -58,13 +58,14 @@ impl SolveKey {
 }
 
 /// What the last contact LCP on a sphere leaves for the next solve's test of far candidates
-/// (`Lcp::gaps`): its head centre and radius, a lower bound of each candidate's gap there (exact
-/// where it was computed), each candidate's normal, and the active nodes' forces.
+/// (`Lcp::gaps`): the head's radius, a lower bound of each candidate's gap there (exact where it
+/// was computed) and its rigid gap, each candidate's normal, and the active nodes' forces.
 pub(super) struct PreviousSolve {
-    pub centre_mm: Vector3<f64>,
     pub radius_mm: f64,
-    /// By surface node: the gap's lower bound, mm (NaN where the node was not a candidate).
+    /// By surface node: the gap's lower bound and the rigid gap g⁰, mm (NaN where the node was
+    /// not a candidate).
     pub gap_lower_mm: Vec<f64>,
+    pub gap0_mm: Vec<f64>,
     /// By surface node: its normal nᵢ (where it was a candidate).
     pub normal: Vec<Vector3<f64>>,
     /// (surface node, λ) of the active set.
