@@ -873,8 +873,7 @@ struct Lcp<'c> {
     /// Candidates whose gaps are computed exactly, flagged and in the order they became so.
     near: Vec<bool>,
     near_list: Vec<usize>,
-    /// 9 × the workspace row slot of each candidate, and the slot itself.
-    slots: Vec<usize>,
+    /// The workspace row slot of each candidate (its blocks at 9 × the slot).
     row_slots: Vec<usize>,
     /// G₍candidates, set₎ as workspace by this and earlier solves.
     workspace: &'c mut ContactWorkspace,
@@ -929,7 +928,6 @@ impl<'c> Lcp<'c> {
             previous: None,
             near: vec![false; n],
             near_list: Vec::new(),
-            slots: Vec::new(),
             row_slots: Vec::new(),
             workspace,
         }
@@ -953,7 +951,6 @@ impl<'c> Lcp<'c> {
         let set_nodes: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
         self.workspace.cover(compliance, self.candidates, &set_nodes);
         self.row_slots = self.candidates.iter().map(|&i| self.workspace.row(i)).collect();
-        self.slots = self.row_slots.iter().map(|&r| 9 * r).collect();
         for &k in set {
             if !self.near[k] {
                 self.near[k] = true;
@@ -974,13 +971,13 @@ impl<'c> Lcp<'c> {
             .filter(|&&k| self.filled[k] < rows_now)
             .map(|&k| (k, self.columns[k].take().unwrap_or_else(|| vec![0.0; n])))
             .collect();
-        let (filled, near_list, slots, normals, candidates) = (&self.filled, &self.near_list, &self.slots, self.normals, self.candidates);
+        let (filled, near_list, row_slots, normals, candidates) = (&self.filled, &self.near_list, &self.row_slots, self.normals, self.candidates);
         let workspace: &ContactWorkspace = self.workspace;
         todo.par_iter_mut().with_min_len(FILL_COLUMNS_PER_TASK).for_each(|(k, column)| {
             let nk = normals[*k];
             let blocks = workspace.blocks_of(candidates[*k]);
             for &m in &near_list[filled[*k]..] {
-                let at = slots[m];
+                let at = 9 * row_slots[m];
                 column[m] = delassus_entry(&blocks[at..at + 9], &normals[m], &nk);
             }
         });
@@ -1016,19 +1013,34 @@ impl<'c> Lcp<'c> {
                 return bound.clone();
             }
         }
-        let mut bound = vec![0.0; self.candidates.len()];
-        let columns: Vec<(&[f32], f64)> = set.iter().zip(lambda).map(|(&k, &l)| (self.workspace.norms_of(self.candidates[k]), l.abs())).collect();
-        let row_slots = &self.row_slots;
-        bound.par_chunks_mut(BOUND_ROWS_PER_TASK).enumerate().for_each(|(chunk, rows)| {
-            let first = chunk * BOUND_ROWS_PER_TASK;
-            let last = first + rows.len();
-            for (norms, l) in &columns {
-                for (b, &r) in rows.iter_mut().zip(&row_slots[first..last]) {
-                    *b += f64::from(norms[r]) * l;
+        let columns: Vec<(&[f32], [f64; 1])> = set.iter().zip(lambda).map(|(&k, &l)| (self.workspace.norms_of(self.candidates[k]), [l.abs()])).collect();
+        let sums = self.norm_sums(&columns);
+        self.keep_bounds(set, lambda, sums.iter().map(|sum| sum[0]))
+    }
+
+    /// Σₖ ‖Gₘⱼ‖_F wₖ at every candidate m for each of K weights of the given columns (norms of a
+    /// held column, its K weights), columns in the given order (rows in parallel chunks).
+    fn norm_sums<const K: usize>(&self, columns: &[(&[f32], [f64; K])]) -> Vec<[f64; K]> {
+        self.row_slots
+            .par_chunks(BOUND_ROWS_PER_TASK)
+            .flat_map_iter(|rows| {
+                let mut sums = vec![[0.0; K]; rows.len()];
+                for (norms, weights) in columns {
+                    for (sum, &r) in sums.iter_mut().zip(rows) {
+                        let nm = f64::from(norms[r]);
+                        for (s, w) in sum.iter_mut().zip(weights) {
+                            *s += nm * w;
+                        }
+                    }
                 }
-            }
-        });
-        bound.iter_mut().for_each(|b| *b = *b * (1.0 + BOUND_SLACK) + BOUND_SLACK_MM);
+                sums
+            })
+            .collect()
+    }
+
+    /// The bounds bₘ from their sums Σₖ ‖Gₘⱼ‖_F |λₖ| with the slack, kept for the set and λ.
+    fn keep_bounds(&mut self, set: &[usize], lambda: &[f64], sums: impl Iterator<Item = f64>) -> Vec<f64> {
+        let bound: Vec<f64> = sums.map(|sum| sum * (1.0 + BOUND_SLACK) + BOUND_SLACK_MM).collect();
         self.last_bounds = Some((set.to_vec(), lambda.to_vec(), bound.clone()));
         bound
     }
@@ -1060,10 +1072,15 @@ impl<'c> Lcp<'c> {
         }
         let uncleared: Vec<usize> = (0..self.candidates.len()).filter(|&m| !self.near[m] && g[m] < -self.gap_tolerance_mm).collect();
         self.make_near(&uncleared, set);
+        self.exact_gaps_into(&self.near_list, set, lambda, &mut g);
+        g
+    }
+
+    /// gₘ = g⁰ₘ + Σₖ Dₘₖ λₖ written into `gaps` at the near candidates `rows`, each summed in
+    /// the set's order (chunks of rows in parallel).
+    fn exact_gaps_into(&self, rows: &[usize], set: &[usize], lambda: &[f64], gaps: &mut [f64]) {
         let columns: Vec<(&[f64], f64)> = set.iter().zip(lambda).map(|(&k, &l)| (&self.columns[k].as_ref().expect("prepared")[..], l)).collect();
-        // Each near row summed in the set's order (chunks of rows in parallel).
-        let near_gaps: Vec<f64> = self
-            .near_list
+        let exact: Vec<f64> = rows
             .par_chunks(GAP_ROWS_PER_TASK)
             .flat_map_iter(|rows| {
                 let mut sums: Vec<f64> = rows.iter().map(|&m| self.gap0[m]).collect();
@@ -1075,10 +1092,9 @@ impl<'c> Lcp<'c> {
                 sums
             })
             .collect();
-        for (&m, value) in self.near_list.iter().zip(near_gaps) {
-            g[m] = value;
+        for (&m, value) in rows.iter().zip(exact) {
+            gaps[m] = value;
         }
-        g
     }
 
     /// The previous solve's terms for this one, if the workspace holds a previous solve on a
@@ -1087,7 +1103,7 @@ impl<'c> Lcp<'c> {
         let radius = self.sphere_radius_mm?;
         let previous = self.workspace.previous.as_ref().filter(|p| p.radius_mm == radius)?;
         let n_surface = previous.gap_lower_mm.len();
-        if self.position_of.len() != n_surface || self.candidates.iter().any(|&i| i >= n_surface) {
+        if self.position_of.len() != n_surface {
             return None;
         }
         let normal_change: Vec<f64> = self
@@ -1130,7 +1146,6 @@ impl<'c> Lcp<'c> {
         if terms.forces.iter().any(|&(k, _, _)| !self.workspace.holds_column(self.candidates[k])) {
             return None;
         }
-        // Weights per column of the union of both sets: w₁ = |λ − λ′| + λ′|Δn|, w₂ = λ′.
         // The union of both sets: (candidate, λ here, λ′, |nₖ − n′ₖ|), this set's nodes first.
         let mut union: Vec<(usize, f64, f64, f64)> = set.iter().zip(lambda).map(|(&k, &l)| (k, l, 0.0, 0.0)).collect();
         let slot_of: std::collections::HashMap<usize, usize> = set.iter().enumerate().map(|(w, &k)| (k, w)).collect();
@@ -1140,42 +1155,26 @@ impl<'c> Lcp<'c> {
                 None => union.push((k, 0.0, force, change)),
             }
         }
-        // Per column: its norms, |λ| (the bounds bₘ), w₁ and w₂; the set's columns first, in the
-        // set's order, so that bₘ is summed as in `displacement_bounds`.
-        let columns: Vec<(&[f32], f64, f64, f64)> = union
+        // Per column its weights: |λ| (the bounds bₘ), w₁ = |λ − λ′| + λ′|Δn| and w₂ = λ′; the
+        // set's columns first, in the set's order, so that bₘ is summed as in
+        // `displacement_bounds` (the others add zeros to it).
+        let columns: Vec<(&[f32], [f64; 3])> = union
             .iter()
-            .map(|&(k, now, before, change)| (self.workspace.norms_of(self.candidates[k]), now.abs(), (now - before).abs() + before * change, before))
+            .map(|&(k, now, before, change)| (self.workspace.norms_of(self.candidates[k]), [now.abs(), (now - before).abs() + before * change, before]))
             .collect();
-        let row_slots = &self.row_slots;
-        let sums: Vec<[f64; 3]> = row_slots
-            .par_chunks(BOUND_ROWS_PER_TASK)
-            .flat_map_iter(|rows| {
-                let mut sums = vec![[0.0; 3]; rows.len()];
-                for (norms, now, w1, w2) in &columns {
-                    for (sum, &r) in sums.iter_mut().zip(rows) {
-                        let nm = f64::from(norms[r]);
-                        sum[0] += nm * now;
-                        sum[1] += nm * w1;
-                        sum[2] += nm * w2;
-                    }
-                }
-                sums
-            })
-            .collect();
-        let bound: Vec<f64> = sums.iter().map(|sum| sum[0] * (1.0 + BOUND_SLACK) + BOUND_SLACK_MM).collect();
-        self.last_bounds = Some((set.to_vec(), lambda.to_vec(), bound.clone()));
+        let sums = self.norm_sums(&columns);
         let lower = (0..self.candidates.len())
-                .map(|m| {
-                    let before = terms.gap_lower_mm[m];
-                    if before.is_nan() {
-                        return f64::NEG_INFINITY;
-                    }
+            .map(|m| {
+                let before = terms.gap_lower_mm[m];
+                if before.is_nan() {
+                    return f64::NEG_INFINITY;
+                }
                 let rigid = terms.rigid_change_mm[m];
                 let change = sums[m][1] + terms.normal_change[m] * sums[m][2];
                 before + rigid - change * (1.0 + BOUND_SLACK) - BOUND_SLACK * (before.abs() + rigid.abs()) - PREVIOUS_SLACK_MM
             })
             .collect();
-        Some((bound, lower))
+        Some((self.keep_bounds(set, lambda, sums.iter().map(|sum| sum[0])), lower))
     }
 
     /// Leaves this solve in the workspace for the next one's test of far candidates (spheres).
@@ -1209,15 +1208,7 @@ impl<'c> Lcp<'c> {
         if !rows.is_empty() {
             let first_new = self.near_list.len();
             self.make_near(&rows, set);
-            for &m in &self.near_list[first_new..] {
-                gaps[m] = self.gap0[m];
-            }
-            for (&k, &l) in set.iter().zip(lambda) {
-                let col = self.columns[k].as_ref().expect("prepared");
-                for &m in &self.near_list[first_new..] {
-                    gaps[m] += col[m] * l;
-                }
-            }
+            self.exact_gaps_into(&self.near_list[first_new..], set, lambda, gaps);
         }
         let far_max = (0..self.candidates.len()).filter(|&m| !self.near[m]).map(|m| bound[m]).fold(0.0, f64::max);
         exact_max(self, gaps).max(far_max)

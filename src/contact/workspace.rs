@@ -191,7 +191,7 @@ impl ContactWorkspace {
                 self.cols.push(j);
                 let mut column = vec![0.0; 9 * self.rows.len()];
                 let mut norms = vec![0.0f32; self.rows.len()];
-                write_blocks(&mut column, &mut norms, &g, s, &live);
+                write_blocks(&mut column, &mut norms, &g, s, live.iter().map(|&(slot, _)| slot));
                 self.columns.push(column);
                 self.norms.push(norms);
             }
@@ -301,11 +301,12 @@ pub(super) fn round_up_to_f32(value: f64) -> f32 {
     if f64::from(rounded) < value { rounded.next_up() } else { rounded }
 }
 
-/// Writes the blocks of column s of a gathered matrix `g` (whose rows are the nodes of `live`,
-/// in order) into `column` at their slots ((G)ₖd of slot r at 9r + 3d + k), their norms to `norms`.
-fn write_blocks(column: &mut [f64], norms: &mut [f32], g: &faer::Mat<f64>, s: usize, live: &[(usize, usize)]) {
+/// Writes the blocks of column s of a gathered matrix `g` into `column`, row r of `g` at the
+/// r-th of `slots` ((G)ₖd of slot t at 9t + 3d + k), and each block's Frobenius norm, rounded up
+/// to single precision, to `norms` at the same slot.
+fn write_blocks(column: &mut [f64], norms: &mut [f32], g: &faer::Mat<f64>, s: usize, slots: impl Iterator<Item = usize>) {
     let parts: [&[f64]; 3] = std::array::from_fn(|d| g.col_as_slice(3 * s + d));
-    for (r, &(slot, _)) in live.iter().enumerate() {
+    for (r, slot) in slots.enumerate() {
         let mut squares = 0.0;
         for (d, part) in parts.iter().enumerate() {
             let block_column = &part[3 * r..3 * r + 3];
@@ -316,17 +317,11 @@ fn write_blocks(column: &mut [f64], norms: &mut [f32], g: &faer::Mat<f64>, s: us
     }
 }
 
-/// Appends the blocks of column s of a gathered 3r × 3c matrix `g` (its `rows` rows) to `column`,
-/// block after block: (G)ₖd of row r at 9r + 3d + k, and each block's Frobenius norm to `norms`.
+/// Appends the blocks of column s of a gathered 3r × 3c matrix `g` (its `rows` rows) to `column`
+/// and their norms to `norms`, as new slots after the held ones ([`write_blocks`]).
 fn append_blocks(column: &mut Vec<f64>, norms: &mut Vec<f32>, g: &faer::Mat<f64>, s: usize, rows: usize) {
-    let parts: [&[f64]; 3] = std::array::from_fn(|d| g.col_as_slice(3 * s + d));
-    for r in 0..rows {
-        let mut squares = 0.0;
-        for part in parts {
-            let block_column = &part[3 * r..3 * r + 3];
-            squares += block_column.iter().map(|v| v * v).sum::<f64>();
-            column.extend_from_slice(block_column);
-        }
-        norms.push(round_up_to_f32(squares.sqrt()));
-    }
+    let first = norms.len();
+    column.resize(9 * (first + rows), 0.0);
+    norms.resize(first + rows, 0.0);
+    write_blocks(column, norms, g, s, first..first + rows);
 }

@@ -566,11 +566,7 @@ pub fn run_abduction_on(
     // one pipeline, the pipelines side by side, each with its own view of the store and its own
     // workspace; their poses are joined in method order.
     let sweep = MethodSweep { loaded, setup, prepared, modulus, contact_settings: &contact_settings, newton: &newton, control, unit_names: &unit_names };
-    let swept: Vec<Result<MethodResult, StudyError>> = if setup.sharing.methods.len() > 1 {
-        setup.sharing.methods.par_iter().map(|method| sweep.run(*method)).collect()
-    } else {
-        setup.sharing.methods.iter().map(|method| sweep.run(*method)).collect()
-    };
+    let swept: Vec<Result<MethodResult, StudyError>> = setup.sharing.methods.par_iter().map(|method| sweep.run(*method)).collect();
     let mut poses = Vec::new();
     let mut counts = SurfaceCounts { solves: 0, solve_s: 0.0 };
     let mut phases = SweepPhases::default();
@@ -661,7 +657,7 @@ impl MethodSweep<'_> {
                 phases.predictor_evaluations = spent.predictor_evaluations;
                 let t_prebuild = Instant::now();
                 let (blocks0, tiles0) = (compliance.blocks_built, compliance.tiles_built);
-                compliance.ensure_groups(&pressed_with_rings(&prepared.surface, std::slice::from_ref(&predicted)));
+                compliance.ensure_groups(&pressed_with_rings(&prepared.surface, &predicted));
                 phases.prebuild_s = t_prebuild.elapsed().as_secs_f64();
                 phases.prebuild_blocks = compliance.blocks_built - blocks0;
                 phases.prebuild_tiles = compliance.tiles_built - tiles0;
@@ -952,13 +948,12 @@ fn predict_method(
     Ok((per_pose, spent))
 }
 
-/// The surface nodes each prediction presses, with their 1-ring (where the exact patch, a
-/// little wider or narrower than the foundation's, reaches): one group per predicted pose,
-/// sorted and without repeats, whose compliance among themselves is built before the poses.
-fn pressed_with_rings(surface: &ArticularSurface, predicted: &[Vec<Option<(Vector3<f64>, Vec<usize>)>>]) -> Vec<Vec<usize>> {
+/// The surface nodes each of a method's predictions presses, with their 1-ring (where the exact
+/// patch, a little wider or narrower than the foundation's, reaches): one group per predicted
+/// pose, sorted and without repeats, whose compliance among themselves is built before the poses.
+fn pressed_with_rings(surface: &ArticularSurface, predicted: &[Option<(Vector3<f64>, Vec<usize>)>]) -> Vec<Vec<usize>> {
     predicted
         .iter()
-        .flatten()
         .flatten()
         .map(|(_, pressed)| {
             let mut nodes: Vec<usize> =

@@ -1,7 +1,7 @@
 //! Where a sweep's time went: the per-pose profiles ([`PoseProfile`]) summed per phase, with
 //! the implant's preparation, so that a user sees why a study is slow (README, "Reading the
 //! profile"). Every time is wall time in seconds on the thread that ran it; the phases are
-//! disjoint, and `other_s` is what the sweep spent outside them (muscle paths, assembly, the
+//! disjoint, and `other_s` is what the poses spent outside them (muscle paths, assembly, the
 //! record of each pose). Each method's sweep (its predictor pass, prebuild and poses) is timed
 //! on its own and the profile adds them: with more than one thread the methods run side by side,
 //! so the phases add the threads' times and may sum to more than `sweep_s`.
@@ -63,8 +63,8 @@ pub struct SweepProfile {
 }
 
 impl SweepProfile {
-    /// The profile of `poses`, solved in `sweep_s` on an implant prepared in `times`, after the
-    /// predictor pass and the compliance prebuild of `before`.
+    /// The profile of `poses`, solved in `sweep_s` on an implant prepared in `times`, with the
+    /// methods' phases added in `phases` (predictor pass, compliance prebuild, poses).
     pub fn new(poses: &[PoseResult], times: &PhaseTimes, sweep_s: f64, phases: &SweepPhases) -> Self {
         let mut totals = PoseProfile::default();
         for p in poses {
