@@ -551,7 +551,7 @@ fn largest_centre_difference_mm(a: &[glenosim::study::abduction::PoseResult], b:
 
 #[test]
 fn how_a_sweep_is_sped_up_changes_no_converged_result_beyond_1e_6_mm() {
-    // Issue 12: the predictor, a compliance cache and the thread count decide how each pose is reached,
+    // Issue 12: the predictor, continuation chains, a compliance cache and the thread count decide how each pose is reached,
     // not where it converges. The 2 kg frontal lift on the coarse mesh (both default methods, 0–120° in
     // 30° steps), where the patch-aware rim limit holds the head from 60° on, so its fixed point on θ_p
     // (docs/MODEL.md §8.3) is exercised.
@@ -577,6 +577,15 @@ fn how_a_sweep_is_sped_up_changes_no_converged_result_beyond_1e_6_mm() {
         assert!(worst < 1e-6, "predictor {predictor}: head centres differ by {worst:e} mm");
     }
 
+    // The sweep in continuation chains of two poses (`[solver] chain_poses`). Here the foundation
+    // predicts only the first pose, and a chain starts only at a predicted pose: one chain, the
+    // same bits as the reference.
+    let chained = scenario(&text("[solver]\nchain_poses = 2\n"));
+    let chained_checked = setup(&chained).unwrap();
+    prepared.clear_compliance();
+    let one_chain = pool(1).install(|| run_abduction_on(&chained, &chained_checked, &prepared, Default::default()).unwrap());
+    assert_eq!(largest_centre_difference_mm(&reference.poses, &one_chain.poses), 0.0, "chains start only at predicted poses");
+
     // Two threads building the compliance, and a rerun on compliance read from a cache file: each
     // column is the same batch solve whoever builds it (contact::compliance), so every result is the
     // same to the last bit.
@@ -601,6 +610,37 @@ fn how_a_sweep_is_sped_up_changes_no_converged_result_beyond_1e_6_mm() {
     // Nothing new built: the file is not rewritten.
     assert!(glenosim::output::compliance_cache::write(&out, &prepared, &read).unwrap().is_none());
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn continuation_chains_change_no_converged_result_beyond_1e_6_mm_nor_any_bit_with_the_threads() {
+    // Issue 12: `[solver] chain_poses` splits a sweep into chains solved side by side, each chain's
+    // first pose started from the foundation's prediction instead of its neighbour. The unloaded
+    // scapular-plane sweep on the coarse mesh (both default methods, 0–140° in 20° steps), where the
+    // foundation predicts every pose: chains of two poses against one chain, within issue 12's
+    // bound (1e-6 mm; what the patch margin's fixed point leaves is about 1e-7 mm, docs/MODEL.md
+    // §8.3), and on one thread against two, bit for bit (the chains are fixed by the poses alone).
+    let text = |chain_poses: usize| {
+        format!("{COARSE}[solver]\nchain_poses = {chain_poses}\n[kinematics]\nelevation_deg = {{ from = 0.0, to = 140.0, step = 20.0 }}\n")
+    };
+    let pool = |threads| rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let one = scenario(&text(0));
+    let one_checked = setup(&one).unwrap();
+    let mut prepared = prepare_implant(&one).unwrap();
+    let reference = pool(1).install(|| run_abduction_on(&one, &one_checked, &prepared, Default::default()).unwrap());
+    assert!(reference.poses.iter().all(|p| p.status == PoseStatus::Converged));
+    let chained = scenario(&text(2));
+    let chained_checked = setup(&chained).unwrap();
+    prepared.clear_compliance();
+    let on_one = pool(1).install(|| run_abduction_on(&chained, &chained_checked, &prepared, Default::default()).unwrap());
+    let worst = largest_centre_difference_mm(&reference.poses, &on_one.poses);
+    assert!(worst < 1e-6, "chains of two poses: head centres differ by {worst:e} mm");
+    // The chains did start cold: a chain's first pose takes other Newton iterations than the
+    // continued pose (at least one differs).
+    assert!(reference.poses.iter().zip(&on_one.poses).any(|(a, b)| a.record.iterations != b.record.iterations), "no chain started cold");
+    prepared.clear_compliance();
+    let on_two = pool(2).install(|| run_abduction_on(&chained, &chained_checked, &prepared, Default::default()).unwrap());
+    assert_eq!(largest_centre_difference_mm(&on_one.poses, &on_two.poses), 0.0, "chains on two threads");
 }
 
 /// Fail fast on the Newton iterates (issue 12 part 4, docs/MODEL.md §9): the frontal-plane lift of

@@ -1019,23 +1019,29 @@ impl<'c> Lcp<'c> {
     }
 
     /// Σₖ ‖Gₘⱼ‖_F wₖ at every candidate m for each of K weights of the given columns (norms of a
-    /// held column, its K weights), columns in the given order (rows in parallel chunks).
+    /// held column, its K weights), columns in the given order. Summed over the workspace's row
+    /// slots, which hold the candidates among others, in parallel chunks of slots, one contiguous
+    /// sum per weight so that the inner loop runs on vector lanes; each slot's sum takes the
+    /// columns in the same order whatever the chunks, so the values do not depend on the threads.
     fn norm_sums<const K: usize>(&self, columns: &[(&[f32], [f64; K])]) -> Vec<[f64; K]> {
-        self.row_slots
-            .par_chunks(BOUND_ROWS_PER_TASK)
-            .flat_map_iter(|rows| {
-                let mut sums = vec![[0.0; K]; rows.len()];
-                for (norms, weights) in columns {
-                    for (sum, &r) in sums.iter_mut().zip(rows) {
-                        let nm = f64::from(norms[r]);
-                        for (s, w) in sum.iter_mut().zip(weights) {
-                            *s += nm * w;
-                        }
+        let slots = self.workspace.row_slots();
+        let mut by_slot = vec![[0.0; K]; slots];
+        by_slot.par_chunks_mut(BOUND_ROWS_PER_TASK).enumerate().for_each(|(chunk, out)| {
+            let first = chunk * BOUND_ROWS_PER_TASK;
+            let mut sums = [(); K].map(|_| vec![0.0f64; out.len()]);
+            for (norms, weights) in columns {
+                let norms = &norms[first..first + out.len()];
+                for (sum, &w) in sums.iter_mut().zip(weights) {
+                    for (s, &nm) in sum.iter_mut().zip(norms) {
+                        *s += f64::from(nm) * w;
                     }
                 }
-                sums
-            })
-            .collect()
+            }
+            for (r, slot) in out.iter_mut().enumerate() {
+                *slot = std::array::from_fn(|k| sums[k][r]);
+            }
+        });
+        self.row_slots.iter().map(|&r| by_slot[r]).collect()
     }
 
     /// The bounds bₘ from their sums Σₖ ‖Gₘⱼ‖_F |λₖ| with the slack, kept for the set and λ.

@@ -251,6 +251,12 @@ impl ContactWorkspace {
         }
     }
 
+    /// Row slots of the held columns (held rows and holes): each column's blocks and norms run
+    /// over these.
+    pub(super) fn row_slots(&self) -> usize {
+        self.rows.len()
+    }
+
     /// Whether the column of surface node j is held.
     pub(super) fn holds_column(&self, j: usize) -> bool {
         self.col_of.get(j).is_some_and(|&c| c != usize::MAX)
@@ -280,6 +286,9 @@ impl ContactWorkspace {
             let n = 3 * nodes.len();
             self.square.clear();
             self.square.resize(n * n, 0.0);
+            if n == 0 {
+                return &self.square;
+            }
             // Column node s fills columns 3s..3s + 3 (copies: any split over threads gives the same).
             let (columns, col_of) = (&self.columns, &self.col_of);
             self.square.par_chunks_mut(3 * n).zip(nodes).with_min_len(SQUARE_COLUMNS_PER_TASK).for_each(|(out, &j)| {

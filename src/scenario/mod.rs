@@ -516,6 +516,11 @@ pub struct SolverSpec {
     /// before the sweep, whose patches' compliance is built in a phase of its own; generated
     /// implants, else `auto`). Default `foundation`.
     pub predictor: Predictor,
+    /// Poses of a sweep solved as one continuation chain (each from the last converged one); the
+    /// chains run side by side on the `--jobs` threads, each chain's first pose started as a
+    /// sweep's first is. Fixed by the pose count alone, so results do not depend on the threads;
+    /// 0 makes the whole sweep one chain. Default [`crate::study::abduction::CHAIN_POSES`].
+    pub chain_poses: usize,
 }
 
 /// The start of a pose's Newton solve.
@@ -540,6 +545,7 @@ impl Default for SolverSpec {
             fail_fast: true,
             fail_fast_margin_deg: crate::solve::pose::DEFAULT_RIM_MARGIN_DEG,
             predictor: Predictor::Foundation,
+            chain_poses: crate::study::abduction::CHAIN_POSES,
         }
     }
 }

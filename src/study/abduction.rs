@@ -17,7 +17,8 @@
 //! with `[impingement]` each converged pose also reports the humeral component's clearance to the
 //! rim and the scapula and the units whose path crosses the scapula ([`PoseImpingement`]).
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -561,22 +562,99 @@ pub fn run_abduction_on(
         let material = Material { young_modulus_mpa: s.material.young_modulus_mpa, poisson_ratio: s.material.poisson_ratio };
         foundation_modulus_n_per_mm3(&material, s.implant.thickness_mm)
     });
-    // The methods' sweeps are independent (each pose starts from the same method's last one) on
-    // a shared, order-independent store: each method's predictor pass, prebuild and poses run as
-    // one pipeline, the pipelines side by side, each with its own view of the store and its own
-    // workspace; their poses are joined in method order.
-    let sweep = MethodSweep { loaded, setup, prepared, modulus, contact_settings: &contact_settings, newton: &newton, control, unit_names: &unit_names };
-    let swept: Vec<Result<MethodResult, StudyError>> = setup.sharing.methods.par_iter().map(|method| sweep.run(*method)).collect();
-    let mut poses = Vec::new();
-    let mut counts = SurfaceCounts { solves: 0, solve_s: 0.0 };
+    // The sweep in three phases, each on the pool's threads: the methods' foundation passes side
+    // by side; one prebuild of the compliance of every patch they predict; then every method's
+    // poses in continuation chains ([`MethodSweep::run_chain`]), each chain on its own view of the
+    // order-independent store and its own workspace, the costliest first, joined in method and
+    // pose order. What a chain computes does not depend on when or where it runs.
+    let sweep = MethodSweep { loaded, setup, prepared, contact_settings: &contact_settings, newton: &newton, control, unit_names: &unit_names };
+    let methods = &setup.sharing.methods;
     let mut phases = SweepPhases::default();
-    for method_sweep in swept {
-        let MethodResult { poses: method_poses, counts: method_counts, phases: method_phases } = method_sweep?;
-        poses.extend(method_poses);
-        counts.solves += method_counts.solves;
-        counts.solve_s += method_counts.solve_s;
-        phases.add(&method_phases);
+    let mut compliance = prepared.compliance();
+    let predicted: Vec<Option<Vec<Prediction>>> = match modulus {
+        Some(k) => {
+            let t_predict = Instant::now();
+            let passes: Vec<Result<(Vec<Prediction>, PoseProfile), StudyError>> = methods
+                .par_iter()
+                .map(|&method| predict_method(loaded, setup, method, &newton, k, control, &unit_names, &mut prepared.compliance()))
+                .collect();
+            let mut predicted = Vec::with_capacity(passes.len());
+            for pass in passes {
+                let (per_pose, spent) = pass?;
+                phases.predictor_evaluations += spent.predictor_evaluations;
+                predicted.push(Some(per_pose));
+            }
+            phases.predictor_s = t_predict.elapsed().as_secs_f64();
+            let t_prebuild = Instant::now();
+            let groups: Vec<Vec<usize>> = predicted.iter().flatten().flat_map(|per_pose| pressed_with_rings(&prepared.surface, per_pose)).collect();
+            compliance.ensure_groups(&groups);
+            phases.prebuild_s = t_prebuild.elapsed().as_secs_f64();
+            phases.prebuild_blocks = compliance.blocks_built;
+            phases.prebuild_tiles = compliance.tiles_built;
+            predicted
+        }
+        None => vec![None; methods.len()],
+    };
+    let t_poses = Instant::now();
+    let chains: Vec<(usize, std::ops::Range<usize>)> = (0..methods.len())
+        .flat_map(|m| {
+            let predicted = &predicted[m];
+            let starts_chain = move |p: usize| predicted.as_ref().is_some_and(|per_pose| per_pose[p].is_some());
+            chain_ranges(setup.poses.len(), s.solver.chain_poses, starts_chain).into_iter().map(move |poses| (m, poses))
+        })
+        .collect();
+    // A contact solve costs about the square of the nodes it presses: the chains whose predicted
+    // patches are largest start first, so that no long chain is left to run alone at the end.
+    let cost = |(m, poses): &(usize, std::ops::Range<usize>)| -> usize {
+        match &predicted[*m] {
+            Some(per_pose) => poses.clone().map(|p| per_pose[p].as_ref().map_or(0, |(_, pressed)| pressed.len().pow(2))).sum(),
+            None => poses.len(),
+        }
+    };
+    let mut order: Vec<usize> = (0..chains.len()).collect();
+    order.sort_by_key(|&c| std::cmp::Reverse(cost(&chains[c])));
+    let ran = in_order_on_pool(&order, |&c| {
+        let (m, poses) = &chains[c];
+        sweep.run_chain(methods[*m], poses.clone(), predicted[*m].as_deref(), ChainState::cold(setup))
+    });
+    let mut by_chain: Vec<Option<Result<ChainRun, StudyError>>> = (0..chains.len()).map(|_| None).collect();
+    for (&c, chain) in order.iter().zip(ran) {
+        by_chain[c] = Some(chain);
     }
+    let mut poses = Vec::with_capacity(chains.len() * setup.poses.len());
+    let mut counts = SurfaceCounts { solves: compliance.solves, solve_s: compliance.solve_s };
+    // A chain's first poses that did not converge from their cold start are solved again as the
+    // continuation of the chain before them, which ended on a converged pose: so a pose fails in
+    // chains only where it fails in one long continuation too.
+    let mut before: Option<(usize, ChainState)> = None;
+    for ((m, range), chain) in chains.iter().zip(by_chain) {
+        let mut chain = chain.expect("every chain ran")?;
+        let leading_failures = chain.poses.iter().take_while(|p| p.status != PoseStatus::Converged).count();
+        if let Some((_, end)) = before.as_ref().filter(|(previous, end)| previous == m && !end.warm.is_empty() && leading_failures > 0) {
+            // Those poses were counted done already: the progress bar is not told again.
+            let quiet = MethodSweep { control: SweepControl { on_pose: None, ..control }, ..sweep };
+            let again = quiet.run_chain(methods[*m], range.start..range.start + leading_failures, predicted[*m].as_deref(), end.clone())?;
+            counts.solves += again.counts.solves;
+            counts.solve_s += again.counts.solve_s;
+            if again.poses.iter().all(|p| p.status != PoseStatus::Converged) {
+                // Still no converged pose: the chain's results stand (the continuation's end is kept).
+            } else {
+                for (p, result) in again.poses.into_iter().enumerate() {
+                    chain.poses[p] = result;
+                }
+                if leading_failures == chain.poses.len() {
+                    chain.end = again.end;
+                }
+            }
+        }
+        poses.extend(chain.poses);
+        counts.solves += chain.counts.solves;
+        counts.solve_s += chain.counts.solve_s;
+        let continues = before.as_ref().filter(|(previous, _)| previous == m).map(|(_, end)| end.clone());
+        let end = if chain.end.warm.is_empty() { continues.unwrap_or(chain.end) } else { chain.end };
+        before = Some((*m, end));
+    }
+    phases.poses_s = t_poses.elapsed().as_secs_f64();
     // The units the EMG method drives (from its first pose).
     let emg_units: Vec<String> = poses
         .iter()
@@ -616,67 +694,61 @@ struct SurfaceCounts {
     solve_s: f64,
 }
 
-/// What one method's sweep reads: the study, the implant, the foundation's modulus when the
-/// foundation predictor runs first, and the solver settings.
+/// What every chain of the sweep reads: the study, the implant and the solver settings.
+#[derive(Clone, Copy)]
 struct MethodSweep<'a> {
     loaded: &'a LoadedScenario,
     setup: &'a AbductionSetup,
     prepared: &'a PreparedImplant,
-    modulus: Option<f64>,
     contact_settings: &'a ContactSettings,
     newton: &'a NewtonSettings,
     control: SweepControl<'a>,
     unit_names: &'a [String],
 }
 
-/// One method's sweep: its poses, the compliance work of its view of the store, and its phases.
-struct MethodResult {
-    poses: Vec<PoseResult>,
-    counts: SurfaceCounts,
-    phases: SweepPhases,
+/// The foundation's answer at one pose: its head centre (scapula frame) and the surface nodes it
+/// presses (none where it did not converge or the rim check stops the pose).
+type Prediction = Option<(Vector3<f64>, Vec<usize>)>;
+
+/// Runs `run` on every task on the pool's threads, taking the tasks in the given order (each
+/// thread takes the next one not yet started), and returns the answers in that order.
+fn in_order_on_pool<T: Sync, R: Send>(tasks: &[T], run: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let answers: Mutex<Vec<Option<R>>> = Mutex::new((0..tasks.len()).map(|_| None).collect());
+    let workers = rayon::current_num_threads().clamp(1, tasks.len().max(1));
+    (0..workers).into_par_iter().with_max_len(1).for_each(|_| loop {
+        let t = next.fetch_add(1, Ordering::Relaxed);
+        let Some(task) = tasks.get(t) else { break };
+        let answer = run(task);
+        answers.lock().unwrap_or_else(|poisoned| poisoned.into_inner())[t] = Some(answer);
+    });
+    answers.into_inner().unwrap_or_else(|poisoned| poisoned.into_inner()).into_iter().map(|a| a.expect("every task ran")).collect()
 }
 
 impl MethodSweep<'_> {
-    /// The sweep with `method`: the foundation predictor's pass over its poses and the compliance
-    /// of the patches it predicts (when `modulus` is given), then every pose, each from the last
-    /// converged one, on its own view of the compliance store and its own contact workspace.
-    fn run(&self, method: SharingMethod) -> Result<MethodResult, StudyError> {
+    /// The poses `range` of `method`'s sweep as one continuation chain: each pose from the last
+    /// converged one, the chain's first as a sweep's first (from the seated head, moved to the
+    /// foundation's prediction when there is one), on the chain's own view of the compliance store
+    /// and its own contact workspace.
+    fn run_chain(
+        &self,
+        method: SharingMethod,
+        range: std::ops::Range<usize>,
+        predicted: Option<&[Prediction]>,
+        from: ChainState,
+    ) -> Result<ChainRun, StudyError> {
         let (loaded, setup, prepared, control) = (self.loaded, self.setup, self.prepared, self.control);
         let (contact_settings, newton, unit_names) = (self.contact_settings, self.newton, self.unit_names);
         let s = &loaded.scenario;
         let head_radius_mm = setup.head_radius_mm;
         let body_weight_n = setup.body_weight_n;
-        let seated = setup.frame.seated_head_centre_mm(head_radius_mm);
         let mut compliance = prepared.compliance();
-        let mut phases = SweepPhases::default();
-        let predicted = match self.modulus {
-            Some(k) => {
-                let t_predict = Instant::now();
-                let (predicted, spent) = predict_method(loaded, setup, method, newton, k, control, unit_names, &mut compliance)?;
-                phases.predictor_s = t_predict.elapsed().as_secs_f64();
-                phases.predictor_evaluations = spent.predictor_evaluations;
-                let t_prebuild = Instant::now();
-                let (blocks0, tiles0) = (compliance.blocks_built, compliance.tiles_built);
-                compliance.ensure_groups(&pressed_with_rings(&prepared.surface, &predicted));
-                phases.prebuild_s = t_prebuild.elapsed().as_secs_f64();
-                phases.prebuild_blocks = compliance.blocks_built - blocks0;
-                phases.prebuild_tiles = compliance.tiles_built - tiles0;
-                Some(predicted)
-            }
-            None => None,
-        };
-        let t_poses = Instant::now();
         // The compliance among the contact nodes, carried from pose to pose (docs: ContactWorkspace).
         let mut workspace = ContactWorkspace::new();
         let mut poses = Vec::new();
-        // The first pose starts from the seated head pressed 0.02 mm into the glenoid.
-        let mut start = seated - setup.frame.normal() * 0.02;
-        let mut warm: Vec<usize> = Vec::new();
-        // The patch-aware rim limit's θ_p of the last converged pose: where the next pose's fixed point starts.
-        let mut patch_deg = 0.0;
-        // The predictor's head centre at the last converged pose.
-        let mut predicted_at_start: Option<Vector3<f64>> = None;
-        for (p, study_pose) in setup.poses.iter().enumerate() {
+        let ChainState { mut start, mut warm, mut patch_deg, mut predicted_at_start } = from;
+        for p in range {
+            let study_pose = &setup.poses[p];
             let pose = &study_pose.pose;
             if control.cancelled() {
                 return Err(StudyError::Cancelled);
@@ -711,7 +783,7 @@ impl MethodSweep<'_> {
             // that pose's centre (the two models' offset is nearly the same at neighbouring
             // poses), or, without a converged neighbour, it is the start, with the nodes it presses.
             let mut pose_warm = warm.clone();
-            let prediction = predicted.as_ref().and_then(|poses| poses[p].as_ref());
+            let prediction = predicted.and_then(|poses| poses[p].as_ref());
             if let Some((c_predicted, pressed)) = prediction {
                 match predicted_at_start {
                     Some(c_before) if !warm.is_empty() => pose_start = start + (c_predicted - c_before),
@@ -847,9 +919,58 @@ impl MethodSweep<'_> {
             poses.push(result);
             control.pose_done();
         }
-        phases.poses_s = t_poses.elapsed().as_secs_f64();
-        Ok(MethodResult { poses, counts: SurfaceCounts { solves: compliance.solves, solve_s: compliance.solve_s }, phases })
+        let counts = SurfaceCounts { solves: compliance.solves, solve_s: compliance.solve_s };
+        Ok(ChainRun { poses, counts, end: ChainState { start, warm, patch_deg, predicted_at_start } })
     }
+}
+
+/// Where a chain's next pose starts from: the last converged pose's head centre (scapula frame)
+/// and contact set (none yet: the seated head, pressed 0.02 mm into the glenoid), the patch-aware
+/// rim limit's θ_p there (where the next pose's fixed point starts), and the foundation's head
+/// centre at that pose.
+#[derive(Clone)]
+struct ChainState {
+    start: Vector3<f64>,
+    warm: Vec<usize>,
+    patch_deg: f64,
+    predicted_at_start: Option<Vector3<f64>>,
+}
+
+impl ChainState {
+    fn cold(setup: &AbductionSetup) -> Self {
+        let seated = setup.frame.seated_head_centre_mm(setup.head_radius_mm);
+        Self { start: seated - setup.frame.normal() * 0.02, warm: Vec::new(), patch_deg: 0.0, predicted_at_start: None }
+    }
+}
+
+/// One chain's poses, the compliance work of its view of the store, and where it ended.
+struct ChainRun {
+    poses: Vec<PoseResult>,
+    counts: SurfaceCounts,
+    end: ChainState,
+}
+
+/// Poses per continuation chain of a sweep (`[solver] chain_poses`): the default study's 151 poses
+/// in four chains. A chain's first pose costs a few Newton iterations more than a continued one
+/// (it starts from the foundation's prediction, 0.01–0.1 mm from the answer, instead of a
+/// neighbour's, about 3e-4 mm), so chains much shorter than this spend more than they gain.
+pub const CHAIN_POSES: usize = 38;
+
+/// The poses of a sweep of `n` in continuation chains of `chain_poses` each (the last may be
+/// shorter), a chain starting only at a pose for which `starts_chain` holds (the foundation
+/// predicted it: a cold start needs a start near the answer) and otherwise continuing the chain
+/// before; one chain of all when `chain_poses` is 0.
+fn chain_ranges(n: usize, chain_poses: usize, starts_chain: impl Fn(usize) -> bool) -> Vec<std::ops::Range<usize>> {
+    let length = if chain_poses == 0 { n.max(1) } else { chain_poses };
+    let mut chains: Vec<std::ops::Range<usize>> = Vec::new();
+    for first in (0..n).step_by(length) {
+        let last = (first + length).min(n);
+        match chains.last_mut() {
+            Some(chain) if !starts_chain(first) => chain.end = last,
+            _ => chains.push(first..last),
+        }
+    }
+    chains
 }
 
 /// The sharing of `method` at `pose` (the EMG targets at its elevation, held at the table's ends).
@@ -912,7 +1033,7 @@ fn predict_method(
     control: SweepControl,
     unit_names: &[String],
     compliance: &mut SurfaceCompliance,
-) -> Result<(Vec<Option<(Vector3<f64>, Vec<usize>)>>, PoseProfile), StudyError> {
+) -> Result<(Vec<Prediction>, PoseProfile), StudyError> {
     let seated = setup.frame.seated_head_centre_mm(setup.head_radius_mm) - setup.frame.normal() * 0.02;
     let mut spent = PoseProfile::default();
     let mut last: Option<Vector3<f64>> = None;
@@ -951,7 +1072,7 @@ fn predict_method(
 /// The surface nodes each of a method's predictions presses, with their 1-ring (where the exact
 /// patch, a little wider or narrower than the foundation's, reaches): one group per predicted
 /// pose, sorted and without repeats, whose compliance among themselves is built before the poses.
-fn pressed_with_rings(surface: &ArticularSurface, predicted: &[Option<(Vector3<f64>, Vec<usize>)>]) -> Vec<Vec<usize>> {
+fn pressed_with_rings(surface: &ArticularSurface, predicted: &[Prediction]) -> Vec<Vec<usize>> {
     predicted
         .iter()
         .flatten()
@@ -1004,5 +1125,19 @@ fn failed_pose(
         external_couple_nmm: [f64::NAN; 3],
         surface_pressure_mpa: Vec::new(),
         glenoid_node_forces_n: Vec::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::chain_ranges;
+
+    #[test]
+    fn chains_cover_every_pose_once_and_start_only_where_allowed() {
+        assert_eq!(chain_ranges(151, 38, |_| true), vec![0..38, 38..76, 76..114, 114..151]);
+        assert_eq!(chain_ranges(151, 0, |_| true), vec![0..151]);
+        assert_eq!(chain_ranges(10, 3, |p| p != 3), vec![0..6, 6..9, 9..10]);
+        assert_eq!(chain_ranges(10, 3, |_| false), vec![0..10]);
+        assert_eq!(chain_ranges(0, 3, |_| true), Vec::<std::ops::Range<usize>>::new());
     }
 }
