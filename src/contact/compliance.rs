@@ -399,29 +399,37 @@ impl<'a> SurfaceCompliance<'a> {
     /// The 3|rows| × 3|cols| matrix of G among `rows` × `cols`: entry (3r + k, 3s + d) is
     /// (G_{rows[r], cols[s]})ₖd. Panics if a pair was not ensured (an internal error).
     pub fn gather(&self, rows: &[usize], cols: &[usize]) -> Mat<f64> {
+        let n_rows = 3 * rows.len();
+        let mut out = Mat::<f64>::zeros(n_rows, 3 * cols.len());
+        self.visit_blocks(rows, cols, |r, s, g| {
+            for d in 0..3 {
+                for k in 0..3 {
+                    out[(3 * r + k, 3 * s + d)] = g[3 * d + k];
+                }
+            }
+        });
+        out
+    }
+
+    /// Calls `put(r, s, G)` for every pair of `rows[r]` × `cols[s]` with its 3 × 3 block
+    /// G_{rows[r], cols[s]}, column-major ((k, d) at 3d + k), read straight from the tiles (each
+    /// (row block, column) pair looks its tile up once). Panics if a pair was not ensured.
+    pub fn visit_blocks(&self, rows: &[usize], cols: &[usize], mut put: impl FnMut(usize, usize, &[f64; 9])) {
         let store = self.store;
-        // The rows grouped by block, so that each (row block, column) pair looks its tile up once.
         let mut by_block: Vec<(usize, usize, usize)> =
             rows.iter().enumerate().map(|(r, &i)| (store.slot_of_node[i].0, store.slot_of_node[i].1, r)).collect();
         by_block.sort_unstable();
         let groups: Vec<&[(usize, usize, usize)]> = by_block.chunk_by(|x, y| x.0 == y.0).collect();
-        let n_rows = 3 * rows.len();
-        let mut out = vec![0.0; n_rows * 3 * cols.len()];
         for (s, &j) in cols.iter().enumerate() {
             let (b, q) = store.slot_of_node[j];
-            let column = &mut out[3 * s * n_rows..3 * (s + 1) * n_rows];
             for group in &groups {
                 let a = group[0].0;
                 let tile = store.tile(a, b).expect("compliance ensured before use");
                 for &(_, p, r) in group.iter() {
-                    let g = tile_block(tile, &store.blocks, (a, p), (b, q));
-                    for d in 0..3 {
-                        column[d * n_rows + 3 * r..d * n_rows + 3 * r + 3].copy_from_slice(&[g[3 * d], g[3 * d + 1], g[3 * d + 2]]);
-                    }
+                    put(r, s, &tile_block(tile, &store.blocks, (a, p), (b, q)));
                 }
             }
         }
-        faer::MatRef::from_column_major_slice(&out, n_rows, 3 * cols.len()).to_owned()
     }
 }
 

@@ -169,10 +169,13 @@ impl ContactWorkspace {
         }
         if !new_rows.is_empty() && !self.cols.is_empty() {
             compliance.ensure_between(&new_rows, &self.cols);
-            let g = compliance.gather(&new_rows, &self.cols);
-            for (s, (column, norms)) in self.columns.iter_mut().zip(&mut self.norms).enumerate() {
-                append_blocks(column, norms, &g, s, new_rows.len());
+            let first = self.rows.len();
+            for (column, norms) in self.columns.iter_mut().zip(&mut self.norms) {
+                column.resize(9 * (first + new_rows.len()), 0.0);
+                norms.resize(first + new_rows.len(), 0.0);
             }
+            let (columns, norms) = (&mut self.columns, &mut self.norms);
+            compliance.visit_blocks(&new_rows, &self.cols, |r, s, g| write_block(&mut columns[s], &mut norms[s], first + r, g));
         }
         for &i in &new_rows {
             self.row_of[i] = self.rows.len();
@@ -185,16 +188,15 @@ impl ContactWorkspace {
             let live: Vec<(usize, usize)> = self.rows.iter().enumerate().filter(|&(_, &i)| i != HOLE).map(|(r, &i)| (r, i)).collect();
             let live_nodes: Vec<usize> = live.iter().map(|&(_, i)| i).collect();
             compliance.ensure_between(&live_nodes, &new_cols);
-            let g = compliance.gather(&live_nodes, &new_cols);
-            for (s, &j) in new_cols.iter().enumerate() {
+            let first = self.cols.len();
+            for &j in &new_cols {
                 self.col_of[j] = self.cols.len();
                 self.cols.push(j);
-                let mut column = vec![0.0; 9 * self.rows.len()];
-                let mut norms = vec![0.0f32; self.rows.len()];
-                write_blocks(&mut column, &mut norms, &g, s, live.iter().map(|&(slot, _)| slot));
-                self.columns.push(column);
-                self.norms.push(norms);
+                self.columns.push(vec![0.0; 9 * self.rows.len()]);
+                self.norms.push(vec![0.0f32; self.rows.len()]);
             }
+            let (columns, norms) = (&mut self.columns[first..], &mut self.norms[first..]);
+            compliance.visit_blocks(&live_nodes, &new_cols, |r, s, g| write_block(&mut columns[s], &mut norms[s], live[r].0, g));
         }
     }
 
@@ -310,27 +312,18 @@ pub(super) fn round_up_to_f32(value: f64) -> f32 {
     if f64::from(rounded) < value { rounded.next_up() } else { rounded }
 }
 
-/// Writes the blocks of column s of a gathered matrix `g` into `column`, row r of `g` at the
-/// r-th of `slots` ((G)ₖd of slot t at 9t + 3d + k), and each block's Frobenius norm, rounded up
-/// to single precision, to `norms` at the same slot.
-fn write_blocks(column: &mut [f64], norms: &mut [f32], g: &faer::Mat<f64>, s: usize, slots: impl Iterator<Item = usize>) {
-    let parts: [&[f64]; 3] = std::array::from_fn(|d| g.col_as_slice(3 * s + d));
-    for (r, slot) in slots.enumerate() {
-        let mut squares = 0.0;
-        for (d, part) in parts.iter().enumerate() {
-            let block_column = &part[3 * r..3 * r + 3];
-            squares += block_column.iter().map(|v| v * v).sum::<f64>();
-            column[9 * slot + 3 * d..9 * slot + 3 * d + 3].copy_from_slice(block_column);
-        }
-        norms[slot] = round_up_to_f32(squares.sqrt());
-    }
+/// Writes the block G (column-major, (k, d) at 3d + k) at row slot `slot` of a held column
+/// ((G)ₖd at 9·slot + 3d + k) and its Frobenius norm, rounded up to single precision, to `norms`.
+fn write_block(column: &mut [f64], norms: &mut [f32], slot: usize, g: &[f64; 9]) {
+    column[9 * slot..9 * slot + 9].copy_from_slice(g);
+    norms[slot] = round_up_to_f32(frobenius_norm(g));
 }
 
-/// Appends the blocks of column s of a gathered 3r × 3c matrix `g` (its `rows` rows) to `column`
-/// and their norms to `norms`, as new slots after the held ones ([`write_blocks`]).
-fn append_blocks(column: &mut Vec<f64>, norms: &mut Vec<f32>, g: &faer::Mat<f64>, s: usize, rows: usize) {
-    let first = norms.len();
-    column.resize(9 * (first + rows), 0.0);
-    norms.resize(first + rows, 0.0);
-    write_blocks(column, norms, g, s, first..first + rows);
+/// ‖G‖_F of a 3 × 3 block, its squares summed column by column.
+fn frobenius_norm(g: &[f64; 9]) -> f64 {
+    let mut squares = 0.0;
+    for d in 0..3 {
+        squares += g[3 * d..3 * d + 3].iter().map(|v| v * v).sum::<f64>();
+    }
+    squares.sqrt()
 }

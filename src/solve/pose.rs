@@ -548,7 +548,7 @@ pub fn solve_pose(
         };
         newton::solve(&mut problem, start, settings, control)
     };
-    let outcome = solve_under_stability(input, start_mm, warm_active, profile, &mut newton_run);
+    let outcome = solve_under_stability(input, start_mm, warm_active, PATCH_TOLERANCE_DEG, profile, &mut newton_run);
     let compliance_s = compliance.solve_s - compliance_s0;
     profile.compliance_blocks += compliance.blocks_built - blocks0;
     profile.compliance_tiles += compliance.tiles_built - tiles0;
@@ -606,7 +606,7 @@ pub fn foundation_predictor(
     };
     // Under the same stability rows as the exact solve (the patch margin's fixed point included):
     // a prediction made under a looser limit starts the exact solve far from its answer.
-    let solution = solve_under_stability(input, start_mm, &[], profile, &mut newton_run).ok()?;
+    let solution = solve_under_stability(input, start_mm, &[], PREDICTOR_PATCH_TOLERANCE_DEG, profile, &mut newton_run).ok()?;
     solution.record.converged.then(|| (solution.evaluation.data.head_centre_mm, solution.evaluation.data.contact.active))
 }
 
@@ -617,12 +617,13 @@ fn solve_under_stability(
     input: &PoseInput,
     start_mm: Vector3<f64>,
     warm_active: &[usize],
+    patch_tolerance_deg: f64,
     profile: &mut PoseProfile,
     newton_run: &mut dyn FnMut(&PoseInput, Vector3<f64>, &[usize], &mut PoseProfile) -> Result<PoseSolution, NewtonError<PoseError>>,
 ) -> Result<PoseSolution, NewtonError<PoseError>> {
     match input.stability {
         StabilityLimit::Implant { patch: Some(patch), patch_deg, .. } => {
-            solve_with_patch_margin(input, &patch, patch_deg, start_mm, warm_active, profile, newton_run)
+            solve_with_patch_margin(input, &patch, patch_deg, start_mm, warm_active, patch_tolerance_deg, profile, newton_run)
         }
         _ => newton_run(input, start_mm, warm_active, profile),
     }
@@ -639,6 +640,9 @@ fn solve_under_stability(
 /// which reach it in one or two rounds more than the plain iteration needs for 0.01°.
 const PATCH_ITERATIONS: usize = 12;
 const PATCH_TOLERANCE_DEG: f64 = 1e-6;
+/// The foundation predictor's tolerance on θ_p: at about 0.1 mm of head centre per degree it leaves
+/// 1e-4 mm, the predictor's own increment tolerance ([`PREDICTOR_INCREMENT_TOLERANCE_MM`]).
+const PREDICTOR_PATCH_TOLERANCE_DEG: f64 = 1e-3;
 /// The sharing-only estimate of θ_p at the start centre only starts the rounds: 0.01° is enough.
 const PATCH_START_TOLERANCE_DEG: f64 = 0.01;
 
@@ -665,15 +669,17 @@ fn next_patch_margin(theta: f64, mapped: f64, previous: Option<(f64, f64)>) -> f
 /// alone at the start centre (from `patch_deg`, or from 0 if that margin admits no forces), a Newton solve
 /// with θ_p held (so its tangent is exact), θ_p recomputed from the converged contact force, again from the
 /// converged state (secant steps from the third round, [`next_patch_margin`]) until θ_p changes by less than
-/// [`PATCH_TOLERANCE_DEG`]. The record sums every run's
+/// `patch_tolerance_deg` ([`PATCH_TOLERANCE_DEG`] for the exact solve). The record sums every run's
 /// iterations; it is converged only if the last run converged and θ_p settled.
 /// `newton_run` is one Newton solve of a pose input from a start centre and contact set.
+#[allow(clippy::too_many_arguments)]
 fn solve_with_patch_margin(
     input: &PoseInput,
     patch: &HertzPatch,
     patch_deg: f64,
     start_mm: Vector3<f64>,
     warm_active: &[usize],
+    patch_tolerance_deg: f64,
     profile: &mut PoseProfile,
     newton_run: &mut dyn FnMut(&PoseInput, Vector3<f64>, &[usize], &mut PoseProfile) -> Result<PoseSolution, NewtonError<PoseError>>,
 ) -> Result<PoseSolution, NewtonError<PoseError>> {
@@ -714,7 +720,7 @@ fn solve_with_patch_margin(
             return Ok(solution);
         }
         let next = patch.half_angle_deg(solution.evaluation.data.contact_force_on_head_n.norm());
-        if (next - theta).abs() < PATCH_TOLERANCE_DEG {
+        if (next - theta).abs() < patch_tolerance_deg {
             total.converged = true;
             solution.record = total;
             return Ok(solution);
