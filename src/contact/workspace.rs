@@ -286,7 +286,8 @@ impl ContactWorkspace {
             self.square_nodes = nodes.to_vec();
             let slots: Vec<usize> = nodes.iter().map(|&i| 9 * self.row_of[i]).collect();
             let n = 3 * nodes.len();
-            self.square.clear();
+            // Every entry is written below: only a longer answer than the last needs new memory.
+            self.square.truncate(n * n);
             self.square.resize(n * n, 0.0);
             if n == 0 {
                 return &self.square;

@@ -574,15 +574,18 @@ pub fn run_abduction_on(
     let predicted: Vec<Option<Vec<Prediction>>> = match modulus {
         Some(k) => {
             let t_predict = Instant::now();
-            let passes: Vec<Result<(Vec<Prediction>, PoseProfile), StudyError>> = methods
-                .par_iter()
-                .map(|&method| predict_method(loaded, setup, method, &newton, k, control, &unit_names, &mut prepared.compliance()))
+            // In the chains the poses are split into (each pass starts cold, from the rigid seat).
+            let passes: Vec<(usize, std::ops::Range<usize>)> = (0..methods.len())
+                .flat_map(|m| chain_ranges(setup.poses.len(), s.solver.chain_poses, |_| true).into_iter().map(move |poses| (m, poses)))
                 .collect();
-            let mut predicted = Vec::with_capacity(passes.len());
-            for pass in passes {
+            let ran = in_order_on_pool(&passes, |(m, poses)| {
+                predict_method(loaded, setup, methods[*m], &newton, k, control, &unit_names, &mut prepared.compliance(), poses.clone())
+            });
+            let mut predicted: Vec<Option<Vec<Prediction>>> = vec![Some(Vec::with_capacity(setup.poses.len())); methods.len()];
+            for ((m, _), pass) in passes.iter().zip(ran) {
                 let (per_pose, spent) = pass?;
                 phases.predictor_evaluations += spent.predictor_evaluations;
-                predicted.push(Some(per_pose));
+                predicted[*m].as_mut().expect("a pass per method").extend(per_pose);
             }
             phases.predictor_s = t_predict.elapsed().as_secs_f64();
             let t_prebuild = Instant::now();
@@ -1018,11 +1021,11 @@ fn pose_input<'a>(
     }
 }
 
-/// The foundation predictor's pass over one method's poses, before any exact solve: per pose,
-/// the foundation's head centre (scapula frame) and the surface nodes it presses, or `None`
+/// The foundation predictor's pass over one method's poses `range`, before any exact solve: per
+/// pose, the foundation's head centre (scapula frame) and the surface nodes it presses, or `None`
 /// where it did not converge or the rim check stops the pose. Each pose starts from the last
 /// predicted one, or from the rigid seat when that is farther than [`LARGE_STEP_MM`] (the `auto`
-/// rule). Returns what it spent too.
+/// rule); the first from the rigid seat. Returns what it spent too.
 #[allow(clippy::too_many_arguments)]
 fn predict_method(
     loaded: &LoadedScenario,
@@ -1033,12 +1036,13 @@ fn predict_method(
     control: SweepControl,
     unit_names: &[String],
     compliance: &mut SurfaceCompliance,
+    range: std::ops::Range<usize>,
 ) -> Result<(Vec<Prediction>, PoseProfile), StudyError> {
     let seated = setup.frame.seated_head_centre_mm(setup.head_radius_mm) - setup.frame.normal() * 0.02;
     let mut spent = PoseProfile::default();
     let mut last: Option<Vector3<f64>> = None;
     let mut per_pose = Vec::new();
-    for pose in &setup.poses {
+    for pose in &setup.poses[range] {
         if control.cancelled() {
             return Err(StudyError::Cancelled);
         }
