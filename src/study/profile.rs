@@ -1,10 +1,11 @@
 //! Where a sweep's time went: the per-pose profiles ([`PoseProfile`]) summed per phase, with
 //! the implant's preparation, so that a user sees why a study is slow (README, "Reading the
-//! profile"). Every time is wall time in seconds on the thread that ran it; the phases are
-//! disjoint, and `other_s` is what the poses spent outside them (muscle paths, assembly, the
-//! record of each pose). Each method's sweep (its predictor pass, prebuild and poses) is timed
-//! on its own and the profile adds them: with more than one thread the methods run side by side,
-//! so the phases add the threads' times and may sum to more than `sweep_s`.
+//! profile"). A sweep's three phases (the foundation passes, the compliance prebuild, the exact
+//! poses in their chains) each run on all threads and are timed by their wall time, so they add up
+//! to `sweep_s`. A pose's own times are wall time on the thread that solved it; their sums
+//! (`totals`) are disjoint, `other_s` is what the poses spent outside them (muscle paths,
+//! assembly, the record of each pose), and with more than one thread chains run side by side, so
+//! the sums may exceed `poses_s`.
 
 use serde::{Deserialize, Serialize};
 
@@ -27,22 +28,23 @@ pub struct SweepProfile {
     pub converged: usize,
     /// Poses stopped by the rim check before any Newton iteration.
     pub beyond_rim: usize,
-    /// The foundation predictor's pass over every pose before the sweep (docs/MODEL.md §9,
-    /// Predictor): its wall time, s, and evaluations (each a sharing QP and a foundation contact,
-    /// no compliance).
+    /// The foundation predictor's passes over every pose of every method before the exact poses
+    /// (docs/MODEL.md §9, Predictor): the phase's wall time, s, and evaluations (each a sharing QP
+    /// and a foundation contact, no compliance).
     #[serde(default)]
     pub predictor_s: f64,
     #[serde(default)]
     pub predictor_evaluations: usize,
-    /// Compliance built before the sweep among the surface nodes each predicted patch presses
-    /// (and their 1-rings), s, blocks forward-solved and tiles: a phase of its own, in no pose's time.
+    /// Compliance built before the exact poses among the surface nodes each predicted patch presses
+    /// (and their 1-rings), every method's patches in one phase, s, blocks forward-solved and
+    /// tiles: a phase of its own, in no pose's time.
     #[serde(default)]
     pub prebuild_s: f64,
     #[serde(default)]
     pub prebuild_blocks: usize,
     #[serde(default)]
     pub prebuild_tiles: usize,
-    /// Wall time of the pose phases (each method's, summed over methods), s.
+    /// Wall time of the exact poses' phase (every method's chains), s.
     #[serde(default)]
     pub poses_s: f64,
     /// Sum over poses of each phase (see [`PoseProfile`]).
@@ -64,7 +66,7 @@ pub struct SweepProfile {
 
 impl SweepProfile {
     /// The profile of `poses`, solved in `sweep_s` on an implant prepared in `times`, with the
-    /// methods' phases added in `phases` (predictor pass, compliance prebuild, poses).
+    /// sweep's phases in `phases` (foundation passes, compliance prebuild, poses).
     pub fn new(poses: &[PoseResult], times: &PhaseTimes, sweep_s: f64, phases: &SweepPhases) -> Self {
         let mut totals = PoseProfile::default();
         for p in poses {
@@ -129,30 +131,17 @@ impl SweepProfile {
     }
 }
 
-/// The wall times of a method's phases: before its poses, the foundation predictor's pass and the
-/// compliance built for the patches it predicts; then its poses. A sweep's are the sums over
-/// its methods ([`Self::add`]).
+/// The wall times of a sweep's phases: before the exact poses, the foundation predictor's
+/// passes and the compliance built for the patches they predict; then the exact poses.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SweepPhases {
     pub predictor_s: f64,
-    /// Wall time of the method's poses, s.
+    /// Wall time of the exact poses, s.
     pub poses_s: f64,
     pub predictor_evaluations: usize,
     pub prebuild_s: f64,
     pub prebuild_blocks: usize,
     pub prebuild_tiles: usize,
-}
-
-impl SweepPhases {
-    /// Adds another method's phases (counts and seconds).
-    pub fn add(&mut self, other: &SweepPhases) {
-        self.predictor_s += other.predictor_s;
-        self.poses_s += other.poses_s;
-        self.predictor_evaluations += other.predictor_evaluations;
-        self.prebuild_s += other.prebuild_s;
-        self.prebuild_blocks += other.prebuild_blocks;
-        self.prebuild_tiles += other.prebuild_tiles;
-    }
 }
 
 /// The middle value of sorted `v` (mean of the two middle ones), NaN if empty.
