@@ -562,101 +562,33 @@ pub fn run_abduction_on(
         let material = Material { young_modulus_mpa: s.material.young_modulus_mpa, poisson_ratio: s.material.poisson_ratio };
         foundation_modulus_n_per_mm3(&material, s.implant.thickness_mm)
     });
-    // The sweep in three phases, each on the pool's threads: the methods' foundation passes side
-    // by side; one prebuild of the compliance of every patch they predict; then every method's
-    // poses in continuation chains ([`MethodSweep::run_chain`]), each chain on its own view of the
-    // order-independent store and its own workspace, the costliest first, joined in method and
-    // pose order. What a chain computes does not depend on when or where it runs.
+    // The sweep in three phases, each on the pool's threads: the methods' foundation passes, in
+    // the same chains as the exact poses; one prebuild of the compliance of every patch they
+    // predict; then every method's poses in continuation chains ([`MethodSweep::run_chain`]),
+    // each chain on its own view of the order-independent store and its own workspace, joined in
+    // method and pose order. What a chain computes does not depend on when or where it runs.
     let sweep = MethodSweep { loaded, setup, prepared, contact_settings: &contact_settings, newton: &newton, control, unit_names: &unit_names };
-    let methods = &setup.sharing.methods;
     let mut phases = SweepPhases::default();
     let mut compliance = prepared.compliance();
-    let predicted: Vec<Option<Vec<Prediction>>> = match modulus {
+    let predicted = match modulus {
         Some(k) => {
             let t_predict = Instant::now();
-            // In the chains the poses are split into (each pass starts cold, from the rigid seat).
-            let passes: Vec<(usize, std::ops::Range<usize>)> = (0..methods.len())
-                .flat_map(|m| chain_ranges(setup.poses.len(), s.solver.chain_poses, |_| true).into_iter().map(move |poses| (m, poses)))
-                .collect();
-            let ran = in_order_on_pool(&passes, |(m, poses)| {
-                predict_method(loaded, setup, methods[*m], &newton, k, control, &unit_names, &mut prepared.compliance(), poses.clone())
-            });
-            let mut predicted: Vec<Option<Vec<Prediction>>> = vec![Some(Vec::with_capacity(setup.poses.len())); methods.len()];
-            for ((m, _), pass) in passes.iter().zip(ran) {
-                let (per_pose, spent) = pass?;
-                phases.predictor_evaluations += spent.predictor_evaluations;
-                predicted[*m].as_mut().expect("a pass per method").extend(per_pose);
-            }
+            let (predicted, evaluations) = sweep.predict(k)?;
             phases.predictor_s = t_predict.elapsed().as_secs_f64();
+            phases.predictor_evaluations = evaluations;
             let t_prebuild = Instant::now();
-            let groups: Vec<Vec<usize>> = predicted.iter().flatten().flat_map(|per_pose| pressed_with_rings(&prepared.surface, per_pose)).collect();
+            let groups: Vec<Vec<usize>> = predicted.iter().flat_map(|per_pose| pressed_with_rings(&prepared.surface, per_pose)).collect();
             compliance.ensure_groups(&groups);
             phases.prebuild_s = t_prebuild.elapsed().as_secs_f64();
             phases.prebuild_blocks = compliance.blocks_built;
             phases.prebuild_tiles = compliance.tiles_built;
-            predicted
+            predicted.into_iter().map(Some).collect()
         }
-        None => vec![None; methods.len()],
+        None => vec![None; setup.sharing.methods.len()],
     };
     let t_poses = Instant::now();
-    let chains: Vec<(usize, std::ops::Range<usize>)> = (0..methods.len())
-        .flat_map(|m| {
-            let predicted = &predicted[m];
-            let starts_chain = move |p: usize| predicted.as_ref().is_some_and(|per_pose| per_pose[p].is_some());
-            chain_ranges(setup.poses.len(), s.solver.chain_poses, starts_chain).into_iter().map(move |poses| (m, poses))
-        })
-        .collect();
-    // A contact solve costs about the square of the nodes it presses: the chains whose predicted
-    // patches are largest start first, so that no long chain is left to run alone at the end.
-    let cost = |(m, poses): &(usize, std::ops::Range<usize>)| -> usize {
-        match &predicted[*m] {
-            Some(per_pose) => poses.clone().map(|p| per_pose[p].as_ref().map_or(0, |(_, pressed)| pressed.len().pow(2))).sum(),
-            None => poses.len(),
-        }
-    };
-    let mut order: Vec<usize> = (0..chains.len()).collect();
-    order.sort_by_key(|&c| std::cmp::Reverse(cost(&chains[c])));
-    let ran = in_order_on_pool(&order, |&c| {
-        let (m, poses) = &chains[c];
-        sweep.run_chain(methods[*m], poses.clone(), predicted[*m].as_deref(), ChainState::cold(setup))
-    });
-    let mut by_chain: Vec<Option<Result<ChainRun, StudyError>>> = (0..chains.len()).map(|_| None).collect();
-    for (&c, chain) in order.iter().zip(ran) {
-        by_chain[c] = Some(chain);
-    }
-    let mut poses = Vec::with_capacity(chains.len() * setup.poses.len());
-    let mut counts = SurfaceCounts { solves: compliance.solves, solve_s: compliance.solve_s };
-    // A chain's first poses that did not converge from their cold start are solved again as the
-    // continuation of the chain before them, which ended on a converged pose: so a pose fails in
-    // chains only where it fails in one long continuation too.
-    let mut before: Option<(usize, ChainState)> = None;
-    for ((m, range), chain) in chains.iter().zip(by_chain) {
-        let mut chain = chain.expect("every chain ran")?;
-        let leading_failures = chain.poses.iter().take_while(|p| p.status != PoseStatus::Converged).count();
-        if let Some((_, end)) = before.as_ref().filter(|(previous, end)| previous == m && !end.warm.is_empty() && leading_failures > 0) {
-            // Those poses were counted done already: the progress bar is not told again.
-            let quiet = MethodSweep { control: SweepControl { on_pose: None, ..control }, ..sweep };
-            let again = quiet.run_chain(methods[*m], range.start..range.start + leading_failures, predicted[*m].as_deref(), end.clone())?;
-            counts.solves += again.counts.solves;
-            counts.solve_s += again.counts.solve_s;
-            if again.poses.iter().all(|p| p.status != PoseStatus::Converged) {
-                // Still no converged pose: the chain's results stand (the continuation's end is kept).
-            } else {
-                for (p, result) in again.poses.into_iter().enumerate() {
-                    chain.poses[p] = result;
-                }
-                if leading_failures == chain.poses.len() {
-                    chain.end = again.end;
-                }
-            }
-        }
-        poses.extend(chain.poses);
-        counts.solves += chain.counts.solves;
-        counts.solve_s += chain.counts.solve_s;
-        let continues = before.as_ref().filter(|(previous, _)| previous == m).map(|(_, end)| end.clone());
-        let end = if chain.end.warm.is_empty() { continues.unwrap_or(chain.end) } else { chain.end };
-        before = Some((*m, end));
-    }
+    let (poses, chain_counts) = sweep.run_chains(&predicted)?;
+    let counts = SurfaceCounts { solves: compliance.solves + chain_counts.solves, solve_s: compliance.solve_s + chain_counts.solve_s };
     phases.poses_s = t_poses.elapsed().as_secs_f64();
     // The units the EMG method drives (from its first pose).
     let emg_units: Vec<String> = poses
@@ -729,6 +661,95 @@ fn in_order_on_pool<T: Sync, R: Send>(tasks: &[T], run: impl Fn(&T) -> R + Sync)
 }
 
 impl MethodSweep<'_> {
+    /// Every method's foundation pass (modulus `k`, N/mm³), in the chains the exact poses are
+    /// split into (each pass from the rigid seat), on the pool's threads: per method, per pose the
+    /// foundation's answer; and the evaluations they took.
+    fn predict(&self, k: f64) -> Result<(Vec<Vec<Prediction>>, usize), StudyError> {
+        let (setup, methods) = (self.setup, &self.setup.sharing.methods);
+        let passes: Vec<(usize, std::ops::Range<usize>)> = (0..methods.len())
+            .flat_map(|m| chain_ranges(setup.poses.len(), self.loaded.scenario.solver.chain_poses, |_| true).into_iter().map(move |poses| (m, poses)))
+            .collect();
+        let ran = in_order_on_pool(&passes, |(m, poses)| {
+            let mut view = self.prepared.compliance();
+            predict_method(self.loaded, setup, methods[*m], self.newton, k, self.control, self.unit_names, &mut view, poses.clone())
+        });
+        let mut predicted: Vec<Vec<Prediction>> = vec![Vec::with_capacity(setup.poses.len()); methods.len()];
+        let mut evaluations = 0;
+        for ((m, _), pass) in passes.iter().zip(ran) {
+            let (per_pose, spent) = pass?;
+            evaluations += spent.predictor_evaluations;
+            predicted[*m].extend(per_pose);
+        }
+        Ok((predicted, evaluations))
+    }
+
+    /// Every method's exact poses in continuation chains (a chain starting only where the
+    /// foundation answered, `predicted` per method), the chains taken by the pool's threads
+    /// costliest first; the poses in method and pose order and the chains' compliance work.
+    /// A chain's first poses that did not converge from their cold start are then solved again
+    /// as the continuation of the chain before them when that one ended on a converged pose, so
+    /// that a pose fails in chains only where it fails in one long continuation too.
+    fn run_chains(&self, predicted: &[Option<Vec<Prediction>>]) -> Result<(Vec<PoseResult>, SurfaceCounts), StudyError> {
+        let (setup, methods) = (self.setup, &self.setup.sharing.methods);
+        let chains: Vec<(usize, std::ops::Range<usize>)> = (0..methods.len())
+            .flat_map(|m| {
+                let predicted = &predicted[m];
+                let starts_chain = move |p: usize| predicted.as_ref().is_some_and(|per_pose| per_pose[p].is_some());
+                chain_ranges(setup.poses.len(), self.loaded.scenario.solver.chain_poses, starts_chain).into_iter().map(move |poses| (m, poses))
+            })
+            .collect();
+        // A contact solve costs about the square of the nodes it presses: the chains whose predicted
+        // patches are largest start first, so that no long chain is left to run alone at the end.
+        let cost = |(m, poses): &(usize, std::ops::Range<usize>)| -> usize {
+            match &predicted[*m] {
+                Some(per_pose) => poses.clone().map(|p| per_pose[p].as_ref().map_or(0, |(_, pressed)| pressed.len().pow(2))).sum(),
+                None => poses.len(),
+            }
+        };
+        let mut order: Vec<usize> = (0..chains.len()).collect();
+        order.sort_by_key(|&c| std::cmp::Reverse(cost(&chains[c])));
+        let ran = in_order_on_pool(&order, |&c| {
+            let (m, poses) = &chains[c];
+            self.run_chain(methods[*m], poses.clone(), predicted[*m].as_deref(), ChainState::cold(setup))
+        });
+        let mut by_chain: Vec<Option<Result<ChainRun, StudyError>>> = (0..chains.len()).map(|_| None).collect();
+        for (&c, chain) in order.iter().zip(ran) {
+            by_chain[c] = Some(chain);
+        }
+        let mut poses = Vec::with_capacity(methods.len() * setup.poses.len());
+        let mut counts = SurfaceCounts { solves: 0, solve_s: 0.0 };
+        // The end of the chain before (its method, where its next pose would start).
+        let mut before: Option<(usize, ChainState)> = None;
+        for ((m, range), chain) in chains.iter().zip(by_chain) {
+            let mut chain = chain.expect("every chain ran")?;
+            let leading_failures = chain.poses.iter().take_while(|p| p.status != PoseStatus::Converged).count();
+            if let Some((_, end)) = before.as_ref().filter(|(previous, end)| previous == m && !end.warm.is_empty() && leading_failures > 0) {
+                // Those poses were counted done already: the progress bar is not told again.
+                let quiet = MethodSweep { control: SweepControl { on_pose: None, ..self.control }, ..*self };
+                let again = quiet.run_chain(methods[*m], range.start..range.start + leading_failures, predicted[*m].as_deref(), end.clone())?;
+                counts.solves += again.counts.solves;
+                counts.solve_s += again.counts.solve_s;
+                // Kept only if some pose converged this time (else the cold start's results stand).
+                if again.poses.iter().any(|p| p.status == PoseStatus::Converged) {
+                    for (p, result) in again.poses.into_iter().enumerate() {
+                        chain.poses[p] = result;
+                    }
+                    if leading_failures == chain.poses.len() {
+                        chain.end = again.end;
+                    }
+                }
+            }
+            poses.extend(chain.poses);
+            counts.solves += chain.counts.solves;
+            counts.solve_s += chain.counts.solve_s;
+            // A chain without a converged pose leaves the one before's end for the next.
+            let continues = before.as_ref().filter(|(previous, _)| previous == m).map(|(_, end)| end.clone());
+            let end = if chain.end.warm.is_empty() { continues.unwrap_or(chain.end) } else { chain.end };
+            before = Some((*m, end));
+        }
+        Ok((poses, counts))
+    }
+
     /// The poses `range` of `method`'s sweep as one continuation chain: each pose from the last
     /// converged one, the chain's first as a sweep's first (from the seated head, moved to the
     /// foundation's prediction when there is one), on the chain's own view of the compliance store
