@@ -1605,6 +1605,13 @@ mod tests {
             workspace.cover(&mut compliance, rows, cols);
             check(&workspace, &compliance, rows, cols);
         }
+        // G_AA of a set, then of an empty set (a head out of contact after one in contact: this
+        // panicked on a sweep of the 2 kg frontal lift started at 60°), then of the set again.
+        let set = &all[30..40];
+        let square = workspace.square(set).to_vec();
+        assert_eq!(square.len(), 9 * set.len() * set.len());
+        assert!(workspace.square(&[]).is_empty());
+        assert_eq!(workspace.square(set), &square[..]);
     }
 
     #[test]

@@ -777,7 +777,7 @@ impl MethodSweep<'_> {
             if control.cancelled() {
                 return Err(StudyError::Cancelled);
             }
-            let sharing = pose_sharing(setup, method, pose, &unit_names);
+            let sharing = pose_sharing(setup, method, pose, unit_names);
             let input = pose_input(loaded, setup, method, study_pose, &sharing, setup.stability.with_patch_deg(patch_deg));
             let t_pose = Instant::now();
             let mut profile = PoseProfile::default();
@@ -833,7 +833,7 @@ impl MethodSweep<'_> {
             }
             let solve_control = NewtonControl { cancel: control.cancel, retry: Retry::OnceFromRestart };
             let outcome =
-                solve_pose(&input, &mut compliance, &mut workspace, pose_start, &pose_warm, &contact_settings, &newton, solve_control, &mut profile);
+                solve_pose(&input, &mut compliance, &mut workspace, pose_start, &pose_warm, contact_settings, newton, solve_control, &mut profile);
             profile.wall_s = t_pose.elapsed().as_secs_f64();
             if matches!(outcome, Err(PoseError::Cancelled)) {
                 return Err(StudyError::Cancelled);
