@@ -10,8 +10,8 @@
 //!   (`output::compliance_cache`), then the sweep; the file's reading is inside the sample.
 //!
 //! Both sides use the machine's threads (rayon's global pool): the factorisation's supernodal
-//! Cholesky, and in the sweep the methods' pipelines side by side and the contact solve's dense
-//! passes.
+//! Cholesky, and in the sweep its phases (the foundation passes and the continuation chains side
+//! by side, the prebuild's tiles) and the contact solve's dense passes.
 //!
 //! Run: `cargo bench --bench abduction`.
 

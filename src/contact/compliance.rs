@@ -41,7 +41,6 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::OnceLock;
 use std::time::Instant;
 
-use faer::Mat;
 use nalgebra::Matrix3;
 use rayon::prelude::*;
 
@@ -396,21 +395,6 @@ impl<'a> SurfaceCompliance<'a> {
         Matrix3::from_column_slice(&tile_block(tile, &self.store.blocks, (a, p), (b, q)))
     }
 
-    /// The 3|rows| × 3|cols| matrix of G among `rows` × `cols`: entry (3r + k, 3s + d) is
-    /// (G_{rows[r], cols[s]})ₖd. Panics if a pair was not ensured (an internal error).
-    pub fn gather(&self, rows: &[usize], cols: &[usize]) -> Mat<f64> {
-        let n_rows = 3 * rows.len();
-        let mut out = Mat::<f64>::zeros(n_rows, 3 * cols.len());
-        self.visit_blocks(rows, cols, |r, s, g| {
-            for d in 0..3 {
-                for k in 0..3 {
-                    out[(3 * r + k, 3 * s + d)] = g[3 * d + k];
-                }
-            }
-        });
-        out
-    }
-
     /// Calls `put(r, s, G)` for every pair of `rows[r]` × `cols[s]` with its 3 × 3 block
     /// G_{rows[r], cols[s]}, column-major ((k, d) at 3d + k), read straight from the tiles (each
     /// (row block, column) pair looks its tile up once). Panics if a pair was not ensured.
@@ -495,19 +479,19 @@ mod tests {
                 }
             }
         }
-        // gather lays the same blocks out as one matrix.
+        // visit_blocks hands over every pair once, with the same blocks.
         let (rows, cols) = ([j, i, i2], [i2, j]);
-        let m = compliance.gather(&rows, &cols);
-        for (r, &row) in rows.iter().enumerate() {
-            for (c, &col) in cols.iter().enumerate() {
-                let g = compliance.block(row, col);
-                for k in 0..3 {
-                    for d in 0..3 {
-                        assert_eq!(m[(3 * r + k, 3 * c + d)].to_bits(), g[(k, d)].to_bits());
-                    }
+        let mut visits = [[0; 2]; 3];
+        compliance.visit_blocks(&rows, &cols, |r, c, g| {
+            visits[r][c] += 1;
+            let block = compliance.block(rows[r], cols[c]);
+            for k in 0..3 {
+                for d in 0..3 {
+                    assert_eq!(g[3 * d + k].to_bits(), block[(k, d)].to_bits());
                 }
             }
-        }
+        });
+        assert_eq!(visits, [[1; 2]; 3]);
         // A second user of the same store builds nothing.
         let mut other = SurfaceCompliance::new(&body, &surface, &store);
         other.ensure(&[j, i]);

@@ -940,7 +940,8 @@ impl<'c> Lcp<'c> {
     /// wₘ = Σ_d (Gₘⱼ)₍·d₎ nₖ,d at each near candidate m, then Dₘₖ = nₘ · wₘ.
     fn prepare(&mut self, compliance: &mut SurfaceCompliance, set: &[usize], pos_of: &[usize]) {
         let surface = compliance.surface;
-        let mut need: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
+        let set_nodes: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
+        let mut need = set_nodes.clone();
         if !compliance.has_between(self.candidates, &need) {
             let ring: Vec<usize> =
                 need.iter().flat_map(|&j| surface.neighbours[j].iter().copied()).filter(|&j| pos_of[j] != usize::MAX).collect();
@@ -948,16 +949,9 @@ impl<'c> Lcp<'c> {
             compliance.ensure_between(self.candidates, &need);
         }
         compliance.mark_read(&need);
-        let set_nodes: Vec<usize> = set.iter().map(|&k| self.candidates[k]).collect();
         self.workspace.cover(compliance, self.candidates, &set_nodes);
         self.row_slots = self.candidates.iter().map(|&i| self.workspace.row(i)).collect();
-        for &k in set {
-            if !self.near[k] {
-                self.near[k] = true;
-                self.near_list.push(k);
-            }
-        }
-        self.fill(set);
+        self.make_near(set, set);
     }
 
     /// Computes the Delassus entries of the columns of `set` in the near rows they lack, the

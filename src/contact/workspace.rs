@@ -6,13 +6,13 @@
 //! doubles out of a column as long as the whole surface, so one solve touches tens of megabytes
 //! scattered through memory. The candidates and active nodes of the next Newton iterate, and of the
 //! next pose of a sweep, are nearly the same nodes, so [`ContactWorkspace`] keeps the blocks among
-//! them in dense columns and gathers from the store ([`SurfaceCompliance::gather`]) only the rows and
+//! them in dense columns and reads from the store ([`SurfaceCompliance::visit_blocks`]) only the rows and
 //! columns it does not hold yet. The values are copies, and a solve repeated at the same head centre
 //! (the patch margin's next round starts where the last one converged) is answered by the last
 //! state, which the LCP's unique solution would reproduce: what a solve returns does not depend on
 //! what was held before, so results do not depend on the order of solves.
 
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
 use rayon::prelude::*;
 
 use super::{ArticularSurface, ContactSettings, ContactState, HeadPose, HeadShape, SurfaceCompliance};
@@ -317,14 +317,5 @@ pub(super) fn round_up_to_f32(value: f64) -> f32 {
 /// ((G)ₖd at 9·slot + 3d + k) and its Frobenius norm, rounded up to single precision, to `norms`.
 fn write_block(column: &mut [f64], norms: &mut [f32], slot: usize, g: &[f64; 9]) {
     column[9 * slot..9 * slot + 9].copy_from_slice(g);
-    norms[slot] = round_up_to_f32(frobenius_norm(g));
-}
-
-/// ‖G‖_F of a 3 × 3 block, its squares summed column by column.
-fn frobenius_norm(g: &[f64; 9]) -> f64 {
-    let mut squares = 0.0;
-    for d in 0..3 {
-        squares += g[3 * d..3 * d + 3].iter().map(|v| v * v).sum::<f64>();
-    }
-    squares.sqrt()
+    norms[slot] = round_up_to_f32(Matrix3::from_column_slice(g).norm());
 }

@@ -557,17 +557,17 @@ pub fn run_abduction_on(
     let unit_names: Vec<String> = setup.units.iter().map(|u| u.name.clone()).collect();
     let t_sweep = Instant::now();
     // The foundation predictor (needs the layer's thickness: generated implants only) and the
-    // compliance of the patches it predicts, each a phase before the method's poses.
+    // compliance of the patches it predicts, each a phase before the exact poses.
     let modulus = (s.solver.predictor == Predictor::Foundation && loaded.mesh_path().is_none()).then(|| {
         let material = Material { young_modulus_mpa: s.material.young_modulus_mpa, poisson_ratio: s.material.poisson_ratio };
         foundation_modulus_n_per_mm3(&material, s.implant.thickness_mm)
     });
     // The sweep in three phases, each on the pool's threads: the methods' foundation passes, in
     // the same chains as the exact poses; one prebuild of the compliance of every patch they
-    // predict; then every method's poses in continuation chains ([`MethodSweep::run_chain`]),
+    // predict; then every method's poses in continuation chains ([`Sweep::run_chain`]),
     // each chain on its own view of the order-independent store and its own workspace, joined in
     // method and pose order. What a chain computes does not depend on when or where it runs.
-    let sweep = MethodSweep { loaded, setup, prepared, contact_settings: &contact_settings, newton: &newton, control, unit_names: &unit_names };
+    let sweep = Sweep { loaded, setup, prepared, contact_settings: &contact_settings, newton: &newton, control, unit_names: &unit_names };
     let mut phases = SweepPhases::default();
     let mut compliance = prepared.compliance();
     let predicted = match modulus {
@@ -588,7 +588,8 @@ pub fn run_abduction_on(
     };
     let t_poses = Instant::now();
     let (poses, chain_counts) = sweep.run_chains(&predicted)?;
-    let counts = SurfaceCounts { solves: compliance.solves + chain_counts.solves, solve_s: compliance.solve_s + chain_counts.solve_s };
+    let mut counts = SurfaceCounts::of(&compliance);
+    counts.add(&chain_counts);
     phases.poses_s = t_poses.elapsed().as_secs_f64();
     // The units the EMG method drives (from its first pose).
     let emg_units: Vec<String> = poses
@@ -623,15 +624,27 @@ pub fn run_abduction_on(
     })
 }
 
-/// Compliance work one view of the store did: unit loads solved and seconds spent.
+/// Compliance work views of the store did: unit loads solved and seconds spent.
+#[derive(Default)]
 struct SurfaceCounts {
     solves: usize,
     solve_s: f64,
 }
 
+impl SurfaceCounts {
+    fn of(view: &SurfaceCompliance) -> Self {
+        Self { solves: view.solves, solve_s: view.solve_s }
+    }
+
+    fn add(&mut self, other: &SurfaceCounts) {
+        self.solves += other.solves;
+        self.solve_s += other.solve_s;
+    }
+}
+
 /// What every chain of the sweep reads: the study, the implant and the solver settings.
 #[derive(Clone, Copy)]
-struct MethodSweep<'a> {
+struct Sweep<'a> {
     loaded: &'a LoadedScenario,
     setup: &'a AbductionSetup,
     prepared: &'a PreparedImplant,
@@ -645,31 +658,41 @@ struct MethodSweep<'a> {
 /// presses (none where it did not converge or the rim check stops the pose).
 type Prediction = Option<(Vector3<f64>, Vec<usize>)>;
 
-/// Runs `run` on every task on the pool's threads, taking the tasks in the given order (each
-/// thread takes the next one not yet started), and returns the answers in that order.
-fn in_order_on_pool<T: Sync, R: Send>(tasks: &[T], run: impl Fn(&T) -> R + Sync) -> Vec<R> {
+/// Runs `run` on every task on the pool's threads, starting them in the order `order` (indices
+/// into `tasks`; each thread takes the next one not yet started), and returns the answers in the
+/// order of `tasks`.
+fn on_pool_in_order<T: Sync, R: Send>(tasks: &[T], order: &[usize], run: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    debug_assert_eq!(order.len(), tasks.len());
     let next = AtomicUsize::new(0);
     let answers: Mutex<Vec<Option<R>>> = Mutex::new((0..tasks.len()).map(|_| None).collect());
     let workers = rayon::current_num_threads().clamp(1, tasks.len().max(1));
-    (0..workers).into_par_iter().with_max_len(1).for_each(|_| loop {
-        let t = next.fetch_add(1, Ordering::Relaxed);
-        let Some(task) = tasks.get(t) else { break };
-        let answer = run(task);
-        answers.lock().unwrap_or_else(|poisoned| poisoned.into_inner())[t] = Some(answer);
+    (0..workers).into_par_iter().with_max_len(1).for_each(|_| {
+        while let Some(&t) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
+            let answer = run(&tasks[t]);
+            answers.lock().unwrap_or_else(|poisoned| poisoned.into_inner())[t] = Some(answer);
+        }
     });
     answers.into_inner().unwrap_or_else(|poisoned| poisoned.into_inner()).into_iter().map(|a| a.expect("every task ran")).collect()
 }
 
-impl MethodSweep<'_> {
+impl Sweep<'_> {
+    /// Every method's poses in chains ([`chain_ranges`]) as (method index, poses), a chain
+    /// starting at pose p of method m only where `starts_chain(m, p)`.
+    fn chains(&self, starts_chain: impl Fn(usize, usize) -> bool) -> Vec<(usize, std::ops::Range<usize>)> {
+        let (n, chain_poses) = (self.setup.poses.len(), self.loaded.scenario.solver.chain_poses);
+        (0..self.setup.sharing.methods.len())
+            .flat_map(|m| chain_ranges(n, chain_poses, |p| starts_chain(m, p)).into_iter().map(move |poses| (m, poses)))
+            .collect()
+    }
+
     /// Every method's foundation pass (modulus `k`, N/mm³), in the chains the exact poses are
     /// split into (each pass from the rigid seat), on the pool's threads: per method, per pose the
     /// foundation's answer; and the evaluations they took.
     fn predict(&self, k: f64) -> Result<(Vec<Vec<Prediction>>, usize), StudyError> {
         let (setup, methods) = (self.setup, &self.setup.sharing.methods);
-        let passes: Vec<(usize, std::ops::Range<usize>)> = (0..methods.len())
-            .flat_map(|m| chain_ranges(setup.poses.len(), self.loaded.scenario.solver.chain_poses, |_| true).into_iter().map(move |poses| (m, poses)))
-            .collect();
-        let ran = in_order_on_pool(&passes, |(m, poses)| {
+        let passes = self.chains(|_, _| true);
+        let in_turn: Vec<usize> = (0..passes.len()).collect();
+        let ran = on_pool_in_order(&passes, &in_turn, |(m, poses)| {
             let mut view = self.prepared.compliance();
             predict_method(self.loaded, setup, methods[*m], self.newton, k, self.control, self.unit_names, &mut view, poses.clone())
         });
@@ -691,13 +714,7 @@ impl MethodSweep<'_> {
     /// that a pose fails in chains only where it fails in one long continuation too.
     fn run_chains(&self, predicted: &[Option<Vec<Prediction>>]) -> Result<(Vec<PoseResult>, SurfaceCounts), StudyError> {
         let (setup, methods) = (self.setup, &self.setup.sharing.methods);
-        let chains: Vec<(usize, std::ops::Range<usize>)> = (0..methods.len())
-            .flat_map(|m| {
-                let predicted = &predicted[m];
-                let starts_chain = move |p: usize| predicted.as_ref().is_some_and(|per_pose| per_pose[p].is_some());
-                chain_ranges(setup.poses.len(), self.loaded.scenario.solver.chain_poses, starts_chain).into_iter().map(move |poses| (m, poses))
-            })
-            .collect();
+        let chains = self.chains(|m, p| predicted[m].as_ref().is_some_and(|per_pose| per_pose[p].is_some()));
         // A contact solve costs about the square of the nodes it presses: the chains whose predicted
         // patches are largest start first, so that no long chain is left to run alone at the end.
         let cost = |(m, poses): &(usize, std::ops::Range<usize>)| -> usize {
@@ -708,27 +725,21 @@ impl MethodSweep<'_> {
         };
         let mut order: Vec<usize> = (0..chains.len()).collect();
         order.sort_by_key(|&c| std::cmp::Reverse(cost(&chains[c])));
-        let ran = in_order_on_pool(&order, |&c| {
-            let (m, poses) = &chains[c];
+        let ran = on_pool_in_order(&chains, &order, |(m, poses)| {
             self.run_chain(methods[*m], poses.clone(), predicted[*m].as_deref(), ChainState::cold(setup))
         });
-        let mut by_chain: Vec<Option<Result<ChainRun, StudyError>>> = (0..chains.len()).map(|_| None).collect();
-        for (&c, chain) in order.iter().zip(ran) {
-            by_chain[c] = Some(chain);
-        }
         let mut poses = Vec::with_capacity(methods.len() * setup.poses.len());
-        let mut counts = SurfaceCounts { solves: 0, solve_s: 0.0 };
+        let mut counts = SurfaceCounts::default();
         // The end of the chain before (its method, where its next pose would start).
         let mut before: Option<(usize, ChainState)> = None;
-        for ((m, range), chain) in chains.iter().zip(by_chain) {
-            let mut chain = chain.expect("every chain ran")?;
+        for ((m, range), chain) in chains.iter().zip(ran) {
+            let mut chain = chain?;
             let leading_failures = chain.poses.iter().take_while(|p| p.status != PoseStatus::Converged).count();
             if let Some((_, end)) = before.as_ref().filter(|(previous, end)| previous == m && !end.warm.is_empty() && leading_failures > 0) {
                 // Those poses were counted done already: the progress bar is not told again.
-                let quiet = MethodSweep { control: SweepControl { on_pose: None, ..self.control }, ..*self };
+                let quiet = Sweep { control: SweepControl { on_pose: None, ..self.control }, ..*self };
                 let again = quiet.run_chain(methods[*m], range.start..range.start + leading_failures, predicted[*m].as_deref(), end.clone())?;
-                counts.solves += again.counts.solves;
-                counts.solve_s += again.counts.solve_s;
+                counts.add(&again.counts);
                 // Kept only if some pose converged this time (else the cold start's results stand).
                 if again.poses.iter().any(|p| p.status == PoseStatus::Converged) {
                     for (p, result) in again.poses.into_iter().enumerate() {
@@ -740,8 +751,7 @@ impl MethodSweep<'_> {
                 }
             }
             poses.extend(chain.poses);
-            counts.solves += chain.counts.solves;
-            counts.solve_s += chain.counts.solve_s;
+            counts.add(&chain.counts);
             // A chain without a converged pose leaves the one before's end for the next.
             let continues = before.as_ref().filter(|(previous, _)| previous == m).map(|(_, end)| end.clone());
             let end = if chain.end.warm.is_empty() { continues.unwrap_or(chain.end) } else { chain.end };
@@ -943,8 +953,7 @@ impl MethodSweep<'_> {
             poses.push(result);
             control.pose_done();
         }
-        let counts = SurfaceCounts { solves: compliance.solves, solve_s: compliance.solve_s };
-        Ok(ChainRun { poses, counts, end: ChainState { start, warm, patch_deg, predicted_at_start } })
+        Ok(ChainRun { poses, counts: SurfaceCounts::of(&compliance), end: ChainState { start, warm, patch_deg, predicted_at_start } })
     }
 }
 
